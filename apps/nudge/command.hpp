@@ -1,0 +1,26 @@
+#pragma once
+// Every subcommand of the nudge CLI registers itself here: it adds a CLI11 subcommand with its
+// options and a callback. main.cpp turns exceptions into one "error: ..." line (exit 1) and
+// usage errors into exit 2, as docs/architecture.md's CLI contract says.
+
+#include <CLI/CLI.hpp>
+#include <chrono>
+#include <functional>
+#include <string>
+#include <vector>
+
+namespace nudge::cli {
+
+/// The callback a subcommand runs after parsing; returns the process exit code.
+using Run = std::function<int()>;
+
+/// Adds the subcommand to `app` and returns the callback to run when it was selected.
+using Register = std::function<Run(CLI::App& app)>;
+
+/// All subcommands, in the order `nudge --help` lists them.
+const std::vector<Register>& commands();
+
+/// Progress on stderr: "[ 12.3 s] stage: message".
+void progress(const std::string& stage, const std::string& message);
+
+}  // namespace nudge::cli

@@ -1,0 +1,61 @@
+// nudge: discover, segment, model and grasp unknown objects by pushing them.
+
+#include <iostream>
+
+#include "command.hpp"
+#include "nudge/core/check.hpp"
+
+namespace {
+
+std::string oneLine(std::string s) {
+  for (char& c : s)
+    if (c == '\n' || c == '\r') c = ' ';
+  while (!s.empty() && s.back() == ' ') s.pop_back();
+  return s;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{"nudge: segmentation, shape completion and reactive grasping of unknown objects "
+               "by physical interaction (Schiebener's thesis, reproduced in a MuJoCo world)",
+               "nudge"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", "nudge 0.1.0");
+  app.failure_message([](const CLI::App*, const CLI::Error& e) {
+    return "error: " + oneLine(e.what()) + " (see --help)\n";
+  });
+
+  std::vector<std::pair<CLI::App*, nudge::cli::Run>> runs;
+  for (const auto& reg : nudge::cli::commands()) {
+    const size_t before = app.get_subcommands({}).size();
+    nudge::cli::Run run = reg(app);
+    const auto subs = app.get_subcommands({});
+    if (subs.size() > before) runs.emplace_back(subs.back(), std::move(run));
+  }
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::CallForHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForAllHelp& e) {
+    return app.exit(e);
+  } catch (const CLI::CallForVersion& e) {
+    return app.exit(e);
+  } catch (const CLI::ParseError& e) {
+    app.exit(e);
+    return 2;
+  }
+
+  try {
+    for (auto& [sub, run] : runs)
+      if (sub->parsed()) return run();
+  } catch (const nudge::Error& e) {
+    std::cerr << "error: " << oneLine(e.what()) << "\n";
+    return 1;
+  } catch (const std::exception& e) {
+    std::cerr << "error: " << oneLine(e.what()) << "\n";
+    return 1;
+  }
+  return 2;
+}

@@ -1,0 +1,10 @@
+# Google Benchmark targets; figures and the commands that produced them are in docs/benchmarks.md.
+file(GLOB nudge_bench_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cpp)
+foreach(source ${nudge_bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE nudge::eval benchmark::benchmark)
+  get_filename_component(shared ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)
+  target_compile_definitions(${name} PRIVATE NUDGE_SHARED_DIR="${shared}")
+  nudge_set_warnings(${name})
+endforeach()

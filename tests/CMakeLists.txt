@@ -1,0 +1,23 @@
+# One test executable per tests/<layer>/<name>_test.cpp, discovered by ctest.
+include(GoogleTest)
+
+# Tests and evaluations may read the shared assets and real frames (../shared next to the repo).
+get_filename_component(NUDGE_SHARED_DIR ${PROJECT_SOURCE_DIR}/../shared ABSOLUTE)
+set(NUDGE_SHARED_DIR ${NUDGE_SHARED_DIR} CACHE PATH "Folder holding assets/ycb and real/")
+
+add_library(nudge_test_support INTERFACE)
+target_compile_definitions(nudge_test_support INTERFACE
+  NUDGE_SHARED_DIR="${NUDGE_SHARED_DIR}"
+  NUDGE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+target_include_directories(nudge_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(nudge_test_support INTERFACE nudge::eval GTest::gtest GTest::gtest_main
+                                                   nlohmann_json::nlohmann_json)
+
+file(GLOB_RECURSE nudge_test_sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+foreach(source ${nudge_test_sources})
+  get_filename_component(name ${source} NAME_WE)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE nudge_test_support)
+  nudge_set_warnings(${name})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
+endforeach()
