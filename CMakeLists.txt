@@ -33,7 +33,13 @@ find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs features2d vi
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(nanoflann REQUIRED)
-find_package(mujoco 2.2.2 REQUIRED)
+# Debian's mujocoConfig.cmake names qhull's include folder, which only libqhull-dev provides;
+# nudge needs just the MuJoCo header and library, so it makes its own imported target.
+find_path(NUDGE_MUJOCO_INCLUDE_DIR mujoco/mujoco.h REQUIRED)
+find_library(NUDGE_MUJOCO_LIBRARY mujoco REQUIRED)
+add_library(mujoco::mujoco UNKNOWN IMPORTED)
+set_target_properties(mujoco::mujoco PROPERTIES IMPORTED_LOCATION ${NUDGE_MUJOCO_LIBRARY}
+                      INTERFACE_INCLUDE_DIRECTORIES ${NUDGE_MUJOCO_INCLUDE_DIR})
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(OSMESA REQUIRED IMPORTED_TARGET osmesa)
 find_package(Threads REQUIRED)

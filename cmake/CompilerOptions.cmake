@@ -2,7 +2,9 @@
 function(nudge_set_warnings target)
   target_compile_options(${target} PRIVATE
     -Wall -Wextra -Wpedantic -Wshadow -Wnon-virtual-dtor -Wold-style-cast -Wcast-align
-    -Woverloaded-virtual -Wnull-dereference -Wimplicit-fallthrough -Wno-unused-parameter)
+    -Woverloaded-virtual -Wnull-dereference -Wimplicit-fallthrough -Wno-unused-parameter
+    # GCC 12 reports std::string internals as -Wrestrict false positives (GCC bug 105329).
+    -Wno-restrict)
 endfunction()
 
 # A nudge library target of one layer: nudge_library(NAME core SOURCES ... DEPS ...).

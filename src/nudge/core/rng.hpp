@@ -19,7 +19,8 @@ class Rng {
   double uniform(double lo, double hi) { return lo + (hi - lo) * uniform(); }
   /// Uniform integer in [0, n), n > 0 (multiply-shift; bias below 2^-32 for n < 2^32).
   std::uint64_t index(std::uint64_t n) {
-    return static_cast<std::uint64_t>((static_cast<unsigned __int128>(engine_()) * n) >> 64);
+    __extension__ using U128 = unsigned __int128;  // GCC/Clang extension; silences -Wpedantic
+    return static_cast<std::uint64_t>((static_cast<U128>(engine_()) * n) >> 64);
   }
   /// Standard normal by Box-Muller (one value per call; the pair's second half is dropped).
   double normal() {

@@ -1,0 +1,66 @@
+#pragma once
+// A minimal, explicit parallel-for on std::thread for the geometry layer (STYLE.md §8): the number
+// of threads is an argument, work is split into fixed contiguous chunks, and nothing process-global
+// is touched. Callers keep results reproducible by writing per-item or per-chunk outputs and
+// reducing them in a fixed order afterwards.
+
+#include <algorithm>
+#include <exception>
+#include <thread>
+#include <vector>
+
+namespace nudge::detail {
+
+/// The thread count to use: `requested` if positive, else the hardware concurrency (at least 1).
+inline int resolveThreads(int requested) {
+  if (requested > 0) return requested;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+/// Calls fn(begin, end, chunk) on `num_chunks` contiguous chunks of [0, n), chunk c covering
+/// [c*n/num_chunks, (c+1)*n/num_chunks). Runs on min(threads, chunks) threads including the
+/// caller; chunk boundaries depend only on n and num_chunks, never on timing. The first exception
+/// thrown by fn is rethrown on the calling thread after all threads joined.
+template <typename Fn>
+void parallelChunks(int n, int num_chunks, int num_threads, Fn&& fn) {
+  if (n <= 0) return;
+  num_chunks = std::clamp(num_chunks, 1, n);
+  const int threads = std::min(resolveThreads(num_threads), num_chunks);
+  auto chunk_begin = [&](int c) {
+    return static_cast<int>(static_cast<long long>(n) * c / num_chunks);
+  };
+  if (threads == 1) {
+    for (int c = 0; c < num_chunks; ++c) fn(chunk_begin(c), chunk_begin(c + 1), c);
+    return;
+  }
+  std::vector<std::exception_ptr> errors(threads);
+  auto worker = [&](int t) {
+    try {
+      // Static round-robin assignment of chunks to threads: deterministic and cheap.
+      for (int c = t; c < num_chunks; c += threads) fn(chunk_begin(c), chunk_begin(c + 1), c);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  worker(0);
+  for (auto& th : pool) th.join();
+  for (auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
+/// parallelChunks with one chunk per thread and a minimum amount of work per thread:
+/// below `min_items_per_thread` items per thread fewer threads are used, since starting a thread
+/// costs ~20-50 us. fn(begin, end, chunk).
+template <typename Fn>
+void parallelFor(int n, int num_threads, int min_items_per_thread, Fn&& fn) {
+  if (n <= 0) return;
+  const int by_work = std::max(1, n / std::max(1, min_items_per_thread));
+  const int threads = std::min(resolveThreads(num_threads), by_work);
+  parallelChunks(n, threads, threads, std::forward<Fn>(fn));
+}
+
+}  // namespace nudge::detail

@@ -1,0 +1,760 @@
+#include "nudge/geometry/ransac.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <memory>
+#include <numeric>
+#include <optional>
+#include <sstream>
+
+#include "nudge/core/check.hpp"
+#include "nudge/geometry/kdtree.hpp"
+#include "nudge/geometry/parallel.hpp"
+
+namespace nudge {
+namespace {
+
+constexpr double kDegToRad = M_PI / 180.0;
+
+/// Samples drawn (sequentially) and then scored (in parallel) per batch. Fixed, so that the Rng
+/// stream and the stopping point do not depend on the thread count; 32 keeps 2-8 threads busy
+/// and wastes at most 31 samples past the adaptive stopping bound.
+constexpr int kBatch = 32;
+/// Attempts to draw distinct sample indices before a sample is given up (counts as drawn).
+constexpr int kDrawAttempts = 20;
+/// Scoring checks every this many points whether the sample can still beat the best so far.
+constexpr int kAbortStride = 1024;
+
+// ---- Generic RANSAC engine ----------------------------------------------------------------------
+
+/// Samples needed to draw one all-inlier sample of size k with probability `confidence` when a
+/// fraction w of the points are inliers.
+int requiredIterations(double w, int k, double confidence, int max_iterations) {
+  if (w >= 1.0) return 1;
+  const double wk = std::pow(w, k);
+  if (wk <= 1e-12) return max_iterations;
+  const double n = std::log(1.0 - confidence) / std::log1p(-wk);
+  return n >= max_iterations ? max_iterations : std::max(1, static_cast<int>(std::ceil(n)));
+}
+
+struct EngineConfig {
+  int sample_size = 3;
+  int max_iterations = 1000;
+  double confidence = 0.999;
+  int num_threads = 0;
+  bool keep_all = false;  ///< keep every sample's model and exact score (no early abort)
+};
+
+template <typename Model>
+struct EngineResult {
+  bool found = false;
+  Model model{};
+  int score = 0;
+  int iterations = 0;
+  std::vector<std::optional<Model>> all_models;  ///< if keep_all
+  std::vector<int> all_scores;                   ///< if keep_all
+};
+
+/// Draws k distinct indices in [0, n): uniformly, or (if `tree`) the first uniformly and the rest
+/// among its neighbours within `radius`. Returns false if that fails.
+bool drawSample(Rng& rng, int n, int k, const KdTree3f* tree, float radius,
+                std::vector<KdNeighbor>& nb, int* out) {
+  out[0] = static_cast<int>(rng.index(n));
+  if (tree != nullptr) {
+    tree->radius(tree->points()[out[0]], radius, nb, /*sorted=*/true);  // sorted: reproducible
+    if (static_cast<int>(nb.size()) < k) return false;  // includes the first point itself
+  }
+  for (int j = 1; j < k; ++j) {
+    bool ok = false;
+    for (int attempt = 0; attempt < kDrawAttempts && !ok; ++attempt) {
+      const int cand = tree != nullptr ? nb[rng.index(nb.size())].index
+                                       : static_cast<int>(rng.index(n));
+      ok = std::find(out, out + j, cand) == out + j;
+      if (ok) out[j] = cand;
+    }
+    if (!ok) return false;
+  }
+  return true;
+}
+
+/// RANSAC over n items: solve(const int* sample) -> optional<Model>; score(model, to_beat) ->
+/// inlier count, which may stop early and return any value <= to_beat once the model cannot
+/// exceed to_beat. Best = highest score, earliest sample on ties.
+template <typename Model, typename Solve, typename Score>
+EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const KdTree3f* tree,
+                              float sample_radius, Solve&& solve, Score&& score) {
+  EngineResult<Model> res;
+  const int k = cfg.sample_size;
+  if (n < k) return res;
+  std::vector<int> samples(static_cast<std::size_t>(kBatch) * k);
+  std::vector<char> drawn(kBatch);
+  std::vector<std::optional<Model>> models(kBatch);
+  std::vector<int> scores(kBatch);
+  std::vector<KdNeighbor> nb;
+  int needed = cfg.max_iterations;
+  while (res.iterations < needed) {
+    const int batch = std::min(kBatch, cfg.max_iterations - res.iterations);
+    // Draw all samples of the batch from the seeded generator before the parallel loop (§8).
+    for (int b = 0; b < batch; ++b) {
+      drawn[b] = drawSample(rng, n, k, tree, sample_radius, nb, &samples[static_cast<std::size_t>(b) * k]);
+    }
+    const int to_beat = cfg.keep_all ? -1 : res.score;
+    detail::parallelChunks(batch, batch, cfg.num_threads, [&](int begin, int end, int) {
+      for (int b = begin; b < end; ++b) {
+        models[b].reset();
+        scores[b] = -1;
+        if (!drawn[b]) continue;
+        models[b] = solve(&samples[static_cast<std::size_t>(b) * k]);
+        if (models[b]) scores[b] = score(*models[b], to_beat);
+      }
+    });
+    // Reduce in sample order: deterministic whatever the thread count.
+    for (int b = 0; b < batch; ++b) {
+      if (cfg.keep_all) {
+        res.all_models.push_back(models[b]);
+        res.all_scores.push_back(scores[b]);
+      }
+      if (models[b] && scores[b] > res.score) {
+        res.found = true;
+        res.score = scores[b];
+        res.model = *models[b];
+      }
+    }
+    res.iterations += batch;
+    if (res.found) {
+      needed = requiredIterations(static_cast<double>(res.score) / n, k, cfg.confidence,
+                                  cfg.max_iterations);
+    }
+  }
+  return res;
+}
+
+// ---- Shared helpers -----------------------------------------------------------------------------
+
+/// The candidate points of a 3-D search, gathered contiguously for the scoring loops.
+struct Gathered {
+  std::vector<int> cloud_index;  ///< position in the gather -> index into the cloud
+  std::vector<Eigen::Vector3f> points;
+  std::vector<Eigen::Vector3f> normals;  ///< empty if not used
+};
+
+Gathered gather(const PointCloud& cloud, std::span<const int> candidates, bool with_normals,
+                bool skip_unknown_normals, const char* where) {
+  if (const std::string e = cloud.validate(); !e.empty()) NUDGE_FAIL(where, ": cloud: ", e);
+  Gathered g;
+  g.cloud_index.reserve(candidates.size());
+  g.points.reserve(candidates.size());
+  if (with_normals) g.normals.reserve(candidates.size());
+  const int n = static_cast<int>(cloud.size());
+  for (const int i : candidates) {
+    NUDGE_CHECK(i >= 0 && i < n, where, ": candidate index ", i, " outside [0, ", n, ")");
+    if (!cloud.points_W[i].allFinite()) continue;
+    if (with_normals) {
+      if (skip_unknown_normals && cloud.normals_W[i].squaredNorm() < 0.25f) continue;
+      g.normals.push_back(cloud.normals_W[i]);
+    }
+    g.cloud_index.push_back(i);
+    g.points.push_back(cloud.points_W[i]);
+  }
+  return g;
+}
+
+std::vector<int> allIndices(std::size_t n) {
+  std::vector<int> all(n);
+  std::iota(all.begin(), all.end(), 0);
+  return all;
+}
+
+/// Normal test: unknown (zero) normals pass; otherwise |n . dir| >= cos_tol.
+inline bool normalAgrees(const std::vector<Eigen::Vector3f>& normals, int i,
+                         const Eigen::Vector3f& dir, float cos_tol) {
+  if (normals.empty()) return true;
+  const Eigen::Vector3f& n = normals[i];
+  if (n.squaredNorm() < 0.25f) return true;
+  return std::abs(n.dot(dir)) >= cos_tol;
+}
+
+std::unique_ptr<KdTree3f> samplingTree(const std::vector<Eigen::Vector3f>& points, double radius) {
+  if (radius <= 0.0) return nullptr;
+  return std::make_unique<KdTree3f>(points);
+}
+
+/// Counts inliers of one model with an early stop: distance(i) gives the residual test.
+template <typename IsInlier>
+int countInliers(int n, int to_beat, IsInlier&& is_inlier) {
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    count += is_inlier(i) ? 1 : 0;
+    if ((i % kAbortStride) == kAbortStride - 1 && count + (n - 1 - i) <= to_beat) return count;
+  }
+  return count;
+}
+
+/// Refit rounds (refit on the inliers, re-collect the inliers) until the inlier set stops
+/// changing. A minimal-sample model is off by up to the noise over the sample's extent; the
+/// inliers of its band, re-centred by each refit, converge in 2-4 rounds. The bound only stops
+/// an oscillation between two inlier sets.
+constexpr int kMaxRefitRounds = 10;
+
+/// Collects inliers of `model`, refits until the inliers are stable, fills the result.
+/// collect(model) -> local inlier positions (ascending); refit(local positions) ->
+/// optional<Model>; dist(model, i) -> residual.
+template <typename Model, typename Collect, typename Refit, typename Dist>
+void finishResult(RansacResult<Model>& out, const Model& model, const std::vector<int>& to_input,
+                  int min_inliers, Collect&& collect, Refit&& refit, Dist&& dist) {
+  out.model = model;
+  std::vector<int> local = collect(model);
+  out.num_sample_inliers = static_cast<int>(local.size());
+  Model refined = model;
+  for (int round = 0; round < kMaxRefitRounds; ++round) {
+    const std::optional<Model> r = refit(local);
+    if (!r) break;
+    std::vector<int> next = collect(*r);
+    if (next.size() < 3) break;  // a refit that loses the support is no improvement
+    refined = *r;
+    const bool stable = next == local;
+    local = std::move(next);
+    if (stable) break;
+  }
+  out.refined = refined;
+  double sum_sq = 0.0;
+  out.inliers.clear();
+  out.inliers.reserve(local.size());
+  for (const int i : local) {
+    const double d = dist(refined, i);
+    sum_sq += d * d;
+    out.inliers.push_back(to_input.empty() ? i : to_input[i]);
+  }
+  std::sort(out.inliers.begin(), out.inliers.end());
+  out.rms_error = local.empty() ? 0.0 : std::sqrt(sum_sq / local.size());
+  out.found = static_cast<int>(out.inliers.size()) >= min_inliers;
+  if (!out.found) {
+    std::ostringstream os;
+    os << "best model has " << out.inliers.size() << " inliers, fewer than min_inliers = "
+       << min_inliers;
+    out.message = os.str();
+  }
+}
+
+template <typename Points>
+std::vector<Eigen::Vector3f> pick(const Points& points, const std::vector<int>& local) {
+  std::vector<Eigen::Vector3f> out;
+  out.reserve(local.size());
+  for (const int i : local) out.push_back(points[i]);
+  return out;
+}
+
+std::string checkCommon(const char* name, double threshold, int max_iterations,
+                        double confidence, int min_inliers, int num_threads) {
+  std::ostringstream os;
+  if (!(std::isfinite(threshold) && threshold > 0.0)) {
+    os << name << ".distance_threshold_m = " << threshold << " must be finite and > 0";
+  } else if (max_iterations < 1) {
+    os << name << ".max_iterations = " << max_iterations << " must be >= 1";
+  } else if (!(confidence > 0.0 && confidence < 1.0)) {
+    os << name << ".confidence = " << confidence << " must be within (0, 1)";
+  } else if (min_inliers < 1) {
+    os << name << ".min_inliers = " << min_inliers << " must be >= 1";
+  } else if (num_threads < 0) {
+    os << name << ".num_threads = " << num_threads << " must be >= 0";
+  }
+  return os.str();
+}
+
+std::string checkAngle(const char* name, const char* field, double deg, bool allow_zero) {
+  std::ostringstream os;
+  if (!(std::isfinite(deg) && (allow_zero ? deg >= 0.0 : deg > 0.0) && deg < 90.0)) {
+    os << name << "." << field << " = " << deg << " must be within " << (allow_zero ? "[0" : "(0")
+       << ", 90)";
+  }
+  return os.str();
+}
+
+std::string checkRadii(const char* name, double lo, double hi) {
+  std::ostringstream os;
+  if (!(std::isfinite(lo) && lo >= 0.0)) {
+    os << name << ".min_radius_m = " << lo << " must be finite and >= 0";
+  } else if (!(hi > lo) || std::isnan(hi)) {
+    os << name << ".max_radius_m = " << hi << " must exceed min_radius_m = " << lo;
+  }
+  return os.str();
+}
+
+// ---- 2-D circles (shared by fitCircleRansac and the cylinder's inner loop) ----------------------
+
+RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
+                                    const CircleRansacConfig& cfg, Rng& rng) {
+  RansacResult<Circle2D> out;
+  const int n = static_cast<int>(pts.size());
+  const double thr = cfg.distance_threshold_m;
+  EngineConfig ec{3, cfg.max_iterations, cfg.confidence, cfg.num_threads, false};
+  auto solve = [&](const int* s) -> std::optional<Circle2D> {
+    auto c = circleFromPoints(pts[s[0]], pts[s[1]], pts[s[2]]);
+    if (!c || c->radius < cfg.min_radius_m || c->radius > cfg.max_radius_m) return std::nullopt;
+    return c;
+  };
+  auto score = [&](const Circle2D& c, int to_beat) {
+    return countInliers(n, to_beat, [&](int i) { return std::abs(c.signedDistance(pts[i])) <= thr; });
+  };
+  const auto best = runRansac<Circle2D>(n, ec, rng, nullptr, 0.0f, solve, score);
+  out.iterations = best.iterations;
+  if (!best.found) {
+    out.message = "no valid 3-point circle sample among " + std::to_string(n) + " points";
+    return out;
+  }
+  auto collect = [&](const Circle2D& c) {
+    std::vector<int> local;
+    for (int i = 0; i < n; ++i) {
+      if (std::abs(c.signedDistance(pts[i])) <= thr) local.push_back(i);
+    }
+    return local;
+  };
+  auto refit = [&](const std::vector<int>& local) -> std::optional<Circle2D> {
+    std::vector<Eigen::Vector2d> q;
+    q.reserve(local.size());
+    for (const int i : local) q.push_back(pts[i]);
+    auto c = fitCircleLeastSquares(q);
+    if (!c || c->radius < cfg.min_radius_m || c->radius > cfg.max_radius_m) return std::nullopt;
+    return c;
+  };
+  auto dist = [&](const Circle2D& c, int i) { return c.signedDistance(pts[i]); };
+  finishResult(out, best.model, {}, cfg.min_inliers, collect, refit, dist);
+  return out;
+}
+
+}  // namespace
+
+// ---- Configs ------------------------------------------------------------------------------------
+
+std::string PlaneRansacConfig::validate() const {
+  std::string e = checkCommon("PlaneRansacConfig", distance_threshold_m, max_iterations,
+                              confidence, min_inliers, num_threads);
+  if (e.empty()) e = checkAngle("PlaneRansacConfig", "normal_angle_tol_deg", normal_angle_tol_deg, true);
+  return e;
+}
+
+std::string SphereRansacConfig::validate() const {
+  std::string e = checkCommon("SphereRansacConfig", distance_threshold_m, max_iterations,
+                              confidence, min_inliers, num_threads);
+  if (e.empty()) e = checkAngle("SphereRansacConfig", "normal_angle_tol_deg", normal_angle_tol_deg, true);
+  if (e.empty()) e = checkRadii("SphereRansacConfig", min_radius_m, max_radius_m);
+  if (e.empty() && !(std::isfinite(sample_radius_m) && sample_radius_m >= 0.0)) {
+    e = "SphereRansacConfig.sample_radius_m = " + std::to_string(sample_radius_m) +
+        " must be finite and >= 0";
+  }
+  return e;
+}
+
+std::string CircleRansacConfig::validate() const {
+  std::string e = checkCommon("CircleRansacConfig", distance_threshold_m, max_iterations,
+                              confidence, min_inliers, num_threads);
+  if (e.empty()) e = checkRadii("CircleRansacConfig", min_radius_m, max_radius_m);
+  return e;
+}
+
+std::string GreatCircleRansacConfig::validate() const {
+  std::string e = checkCommon("GreatCircleRansacConfig", 1.0, max_iterations, confidence,
+                              min_inliers, num_threads);
+  if (e.empty()) e = checkAngle("GreatCircleRansacConfig", "angle_tol_deg", angle_tol_deg, false);
+  if (e.empty()) {
+    e = checkAngle("GreatCircleRansacConfig", "min_pair_angle_deg", min_pair_angle_deg, true);
+  }
+  return e;
+}
+
+std::string CylinderRansacConfig::validate() const {
+  std::string e = checkCommon("CylinderRansacConfig", distance_threshold_m, axis_iterations,
+                              confidence, min_inliers, num_threads);
+  if (e.empty()) {
+    e = checkAngle("CylinderRansacConfig", "normal_angle_tol_deg", normal_angle_tol_deg, false);
+  }
+  if (e.empty()) {
+    e = checkAngle("CylinderRansacConfig", "min_pair_angle_deg", min_pair_angle_deg, true);
+  }
+  if (e.empty()) e = checkRadii("CylinderRansacConfig", min_radius_m, max_radius_m);
+  std::ostringstream os;
+  if (!e.empty()) return e;
+  if (!(std::isfinite(sample_radius_m) && sample_radius_m >= 0.0)) {
+    os << "CylinderRansacConfig.sample_radius_m = " << sample_radius_m << " must be finite and >= 0";
+  } else if (axis_candidates < 1) {
+    os << "CylinderRansacConfig.axis_candidates = " << axis_candidates << " must be >= 1";
+  } else if (circle_iterations < 1) {
+    os << "CylinderRansacConfig.circle_iterations = " << circle_iterations << " must be >= 1";
+  }
+  return os.str();
+}
+
+std::string PlaneExtractionConfig::validate() const {
+  std::string e = ransac.validate();
+  if (e.empty() && split_clusters) e = clustering.validate();
+  if (e.empty() && max_planes < 1) {
+    e = "PlaneExtractionConfig.max_planes = " + std::to_string(max_planes) + " must be >= 1";
+  }
+  return e;
+}
+
+// ---- Planes -------------------------------------------------------------------------------------
+
+RansacResult<Plane> fitPlaneRansac(const PointCloud& cloud, std::span<const int> candidates,
+                                   const PlaneRansacConfig& config, Rng& rng) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("fitPlaneRansac: ", e);
+  const bool use_normals = cloud.hasNormals() && config.normal_angle_tol_deg > 0.0;
+  const Gathered g = gather(cloud, candidates, use_normals, false, "fitPlaneRansac");
+  const int n = static_cast<int>(g.points.size());
+  const auto thr = static_cast<float>(config.distance_threshold_m);
+  const auto cos_tol = static_cast<float>(std::cos(config.normal_angle_tol_deg * kDegToRad));
+
+  RansacResult<Plane> out;
+  auto is_inlier = [&](const Eigen::Vector3f& nf, float d, int i) {
+    return std::abs(nf.dot(g.points[i]) + d) <= thr && normalAgrees(g.normals, i, nf, cos_tol);
+  };
+  auto solve = [&](const int* s) {
+    return planeFromPoints(g.points[s[0]].cast<double>(), g.points[s[1]].cast<double>(),
+                           g.points[s[2]].cast<double>());
+  };
+  auto score = [&](const Plane& pl, int to_beat) {
+    const Eigen::Vector3f nf = pl.normal.cast<float>();
+    const auto d = static_cast<float>(pl.d);
+    return countInliers(n, to_beat, [&](int i) { return is_inlier(nf, d, i); });
+  };
+  EngineConfig ec{3, config.max_iterations, config.confidence, config.num_threads, false};
+  const auto best = runRansac<Plane>(n, ec, rng, nullptr, 0.0f, solve, score);
+  out.iterations = best.iterations;
+  if (!best.found) {
+    out.message = "no non-degenerate 3-point sample among " + std::to_string(n) + " points";
+    return out;
+  }
+  auto collect = [&](const Plane& pl) {
+    const Eigen::Vector3f nf = pl.normal.cast<float>();
+    const auto d = static_cast<float>(pl.d);
+    std::vector<int> local;
+    for (int i = 0; i < n; ++i) {
+      if (is_inlier(nf, d, i)) local.push_back(i);
+    }
+    return local;
+  };
+  auto refit = [&](const std::vector<int>& local) { return fitPlaneLeastSquares(pick(g.points, local)); };
+  auto dist = [&](const Plane& pl, int i) { return pl.signedDistance(g.points[i].cast<double>()); };
+  finishResult(out, best.model, g.cloud_index, config.min_inliers, collect, refit, dist);
+  return out;
+}
+
+RansacResult<Plane> fitPlaneRansac(const PointCloud& cloud, const PlaneRansacConfig& config,
+                                   Rng& rng) {
+  return fitPlaneRansac(cloud, allIndices(cloud.size()), config, rng);
+}
+
+// ---- Spheres ------------------------------------------------------------------------------------
+
+RansacResult<Sphere> fitSphereRansac(const PointCloud& cloud, std::span<const int> candidates,
+                                     const SphereRansacConfig& config, Rng& rng) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("fitSphereRansac: ", e);
+  const bool use_normals = cloud.hasNormals() && config.normal_angle_tol_deg > 0.0;
+  const Gathered g = gather(cloud, candidates, use_normals, false, "fitSphereRansac");
+  const int n = static_cast<int>(g.points.size());
+  const double thr = config.distance_threshold_m;
+  const auto cos_tol = static_cast<float>(std::cos(config.normal_angle_tol_deg * kDegToRad));
+
+  auto in_range = [&](const Sphere& s) {
+    return s.radius >= config.min_radius_m && s.radius <= config.max_radius_m;
+  };
+  auto is_inlier = [&](const Eigen::Vector3f& c, float r, int i) {
+    const Eigen::Vector3f w = g.points[i] - c;
+    const float len = w.norm();
+    if (!(std::abs(len - r) <= thr)) return false;
+    return len > 0.0f && normalAgrees(g.normals, i, w / len, cos_tol);
+  };
+  auto solve = [&](const int* s) -> std::optional<Sphere> {
+    auto sp = sphereFromPoints(g.points[s[0]].cast<double>(), g.points[s[1]].cast<double>(),
+                               g.points[s[2]].cast<double>(), g.points[s[3]].cast<double>());
+    if (!sp || !in_range(*sp)) return std::nullopt;
+    return sp;
+  };
+  auto score = [&](const Sphere& sp, int to_beat) {
+    const Eigen::Vector3f c = sp.center.cast<float>();
+    const auto r = static_cast<float>(sp.radius);
+    return countInliers(n, to_beat, [&](int i) { return is_inlier(c, r, i); });
+  };
+  const auto tree = samplingTree(g.points, config.sample_radius_m);
+  EngineConfig ec{4, config.max_iterations, config.confidence, config.num_threads, false};
+  const auto best = runRansac<Sphere>(n, ec, rng, tree.get(),
+                                      static_cast<float>(config.sample_radius_m), solve, score);
+  RansacResult<Sphere> out;
+  out.iterations = best.iterations;
+  if (!best.found) {
+    out.message = "no 4-point sample gave a sphere with radius in [" +
+                  std::to_string(config.min_radius_m) + ", " + std::to_string(config.max_radius_m) +
+                  "] m among " + std::to_string(n) + " points";
+    return out;
+  }
+  auto collect = [&](const Sphere& sp) {
+    const Eigen::Vector3f c = sp.center.cast<float>();
+    const auto r = static_cast<float>(sp.radius);
+    std::vector<int> local;
+    for (int i = 0; i < n; ++i) {
+      if (is_inlier(c, r, i)) local.push_back(i);
+    }
+    return local;
+  };
+  auto refit = [&](const std::vector<int>& local) -> std::optional<Sphere> {
+    auto sp = fitSphereLeastSquares(pick(g.points, local));
+    if (!sp || !in_range(*sp)) return std::nullopt;
+    return sp;
+  };
+  auto dist = [&](const Sphere& sp, int i) { return sp.signedDistance(g.points[i].cast<double>()); };
+  finishResult(out, best.model, g.cloud_index, config.min_inliers, collect, refit, dist);
+  return out;
+}
+
+RansacResult<Sphere> fitSphereRansac(const PointCloud& cloud, const SphereRansacConfig& config,
+                                     Rng& rng) {
+  return fitSphereRansac(cloud, allIndices(cloud.size()), config, rng);
+}
+
+// ---- Circles and great circles ------------------------------------------------------------------
+
+RansacResult<Circle2D> fitCircleRansac(std::span<const Eigen::Vector2d> points,
+                                       const CircleRansacConfig& config, Rng& rng) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("fitCircleRansac: ", e);
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    NUDGE_CHECK(points[i].allFinite(), "fitCircleRansac: point ", i, " is not finite");
+  }
+  return circleRansac(points, config, rng);
+}
+
+namespace {
+
+/// Great-circle RANSAC on gathered unit normals; keep_all exposes every sample for the top-K
+/// axis candidates of the cylinder search. `tree` (optional) samples the second normal near the
+/// first point.
+EngineResult<GreatCircle> greatCircleEngine(const std::vector<Eigen::Vector3f>& normals,
+                                            double angle_tol_deg, double min_pair_angle_deg,
+                                            int max_iterations, double confidence,
+                                            int num_threads, bool keep_all, Rng& rng,
+                                            const KdTree3f* tree, float sample_radius) {
+  const int n = static_cast<int>(normals.size());
+  const auto sin_tol = static_cast<float>(std::sin(angle_tol_deg * kDegToRad));
+  const double min_pair = min_pair_angle_deg * kDegToRad;
+  auto solve = [&](const int* s) {
+    return greatCircleFromNormals(normals[s[0]].cast<double>(), normals[s[1]].cast<double>(),
+                                  min_pair);
+  };
+  auto score = [&](const GreatCircle& gc, int to_beat) {
+    const Eigen::Vector3f a = gc.axis.cast<float>();
+    return countInliers(n, to_beat, [&](int i) { return std::abs(a.dot(normals[i])) <= sin_tol; });
+  };
+  EngineConfig ec{2, max_iterations, confidence, num_threads, keep_all};
+  return runRansac<GreatCircle>(n, ec, rng, tree, sample_radius, solve, score);
+}
+
+std::vector<int> greatCircleInliers(const std::vector<Eigen::Vector3f>& normals,
+                                    const Eigen::Vector3d& axis, float sin_tol) {
+  const Eigen::Vector3f a = axis.cast<float>();
+  std::vector<int> local;
+  for (int i = 0; i < static_cast<int>(normals.size()); ++i) {
+    if (std::abs(a.dot(normals[i])) <= sin_tol) local.push_back(i);
+  }
+  return local;
+}
+
+}  // namespace
+
+RansacResult<GreatCircle> fitGreatCircleRansac(std::span<const Eigen::Vector3f> normals,
+                                               const GreatCircleRansacConfig& config, Rng& rng) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("fitGreatCircleRansac: ", e);
+  // Keep the known unit normals (zero = unknown), normalized.
+  std::vector<int> to_input;
+  std::vector<Eigen::Vector3f> unit;
+  for (int i = 0; i < static_cast<int>(normals.size()); ++i) {
+    const float len = normals[i].norm();
+    if (!(len > 0.5f) || !std::isfinite(len)) continue;
+    to_input.push_back(i);
+    unit.push_back(normals[i] / len);
+  }
+  RansacResult<GreatCircle> out;
+  const auto best = greatCircleEngine(unit, config.angle_tol_deg, config.min_pair_angle_deg,
+                                      config.max_iterations, config.confidence,
+                                      config.num_threads, false, rng, nullptr, 0.0f);
+  out.iterations = best.iterations;
+  if (!best.found) {
+    out.message = "no pair of non-parallel normals among " + std::to_string(unit.size());
+    return out;
+  }
+  const auto sin_tol = static_cast<float>(std::sin(config.angle_tol_deg * kDegToRad));
+  auto collect = [&](const GreatCircle& gc) { return greatCircleInliers(unit, gc.axis, sin_tol); };
+  auto refit = [&](const std::vector<int>& local) { return fitGreatCircleLeastSquares(pick(unit, local)); };
+  auto dist = [&](const GreatCircle& gc, int i) { return gc.distance(unit[i].cast<double>()); };
+  finishResult(out, best.model, to_input, config.min_inliers, collect, refit, dist);
+  return out;
+}
+
+// ---- Cylinders ----------------------------------------------------------------------------------
+
+RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<const int> candidates,
+                                         const CylinderRansacConfig& config, Rng& rng) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("fitCylinderRansac: ", e);
+  NUDGE_CHECK(cloud.hasNormals(), "fitCylinderRansac: the cloud has no normals; the axis search "
+              "needs the Gaussian image (estimateOrganizedNormals or estimateKnnNormals)");
+  Gathered g = gather(cloud, candidates, true, true, "fitCylinderRansac");
+  for (auto& nrm : g.normals) nrm.normalize();
+  const int n = static_cast<int>(g.points.size());
+  RansacResult<Cylinder> out;
+  if (n < std::max(3, config.min_inliers)) {
+    out.message = std::to_string(n) + " candidates with normals, fewer than min_inliers = " +
+                  std::to_string(config.min_inliers);
+    return out;
+  }
+  const double tol_rad = config.normal_angle_tol_deg * kDegToRad;
+  const auto sin_tol = static_cast<float>(std::sin(tol_rad));
+  const auto cos_tol = static_cast<float>(std::cos(tol_rad));
+
+  // Outer loop: great circles of the Gaussian image, every sample kept for the top-K choice.
+  const auto tree = samplingTree(g.points, config.sample_radius_m);
+  const auto gc = greatCircleEngine(g.normals, config.normal_angle_tol_deg,
+                                    config.min_pair_angle_deg, config.axis_iterations,
+                                    config.confidence, config.num_threads, true, rng, tree.get(),
+                                    static_cast<float>(config.sample_radius_m));
+  out.iterations = gc.iterations;
+  std::vector<int> order;
+  for (int s = 0; s < static_cast<int>(gc.all_scores.size()); ++s) {
+    if (gc.all_models[s]) order.push_back(s);
+  }
+  std::stable_sort(order.begin(), order.end(),
+                   [&](int a, int b) { return gc.all_scores[a] > gc.all_scores[b]; });
+  std::vector<Eigen::Vector3d> axes;
+  for (const int s : order) {
+    if (static_cast<int>(axes.size()) >= config.axis_candidates) break;
+    const Eigen::Vector3d a = gc.all_models[s]->axis;
+    const bool distinct = std::all_of(axes.begin(), axes.end(), [&](const Eigen::Vector3d& b) {
+      return std::abs(a.dot(b)) < std::cos(tol_rad);
+    });
+    if (distinct) axes.push_back(a);
+  }
+
+  // Inner loop per axis candidate: least-squares great circle, then circle RANSAC on the
+  // great-circle inliers projected along the axis (§3.1.2).
+  CircleRansacConfig cc;
+  cc.distance_threshold_m = config.distance_threshold_m;
+  cc.min_radius_m = config.min_radius_m;
+  cc.max_radius_m = config.max_radius_m;
+  cc.max_iterations = config.circle_iterations;
+  cc.confidence = config.confidence;
+  cc.min_inliers = 3;
+  cc.num_threads = config.num_threads;
+  int best_support = -1;
+  Cylinder best_model;
+  std::vector<int> best_local;
+  for (Eigen::Vector3d axis : axes) {
+    std::vector<int> on_circle = greatCircleInliers(g.normals, axis, sin_tol);
+    if (auto ls = fitGreatCircleLeastSquares(pick(g.normals, on_circle))) {
+      axis = ls->axis;
+      on_circle = greatCircleInliers(g.normals, axis, sin_tol);
+    }
+    if (static_cast<int>(on_circle.size()) < std::max(3, config.min_inliers)) continue;
+    Eigen::Vector3d u = axis.unitOrthogonal();
+    Eigen::Vector3d v = axis.cross(u);
+    std::vector<Eigen::Vector2d> q;
+    q.reserve(on_circle.size());
+    for (const int i : on_circle) {
+      const Eigen::Vector3d p = g.points[i].cast<double>();
+      q.emplace_back(p.dot(u), p.dot(v));
+    }
+    const RansacResult<Circle2D> circle = circleRansac(q, cc, rng);
+    if (circle.inliers.empty()) continue;
+    const int support = static_cast<int>(circle.inliers.size());
+    if (support > best_support) {
+      best_support = support;
+      best_model.axis = axis;
+      best_model.point = circle.refined.center.x() * u + circle.refined.center.y() * v;
+      best_model.radius = circle.refined.radius;
+      best_local.clear();
+      for (const int k : circle.inliers) best_local.push_back(on_circle[k]);
+    }
+  }
+  if (best_support < 0) {
+    out.message = "no great circle of the normals held min_inliers = " +
+                  std::to_string(config.min_inliers) + " normals with a circle in the radius range";
+    return out;
+  }
+
+  // Refine on the circle's inliers, then collect inliers among all candidates.
+  Cylinder start = best_model;
+  if (auto ls = fitCylinderLeastSquares(pick(g.points, best_local), best_model)) {
+    if (ls->radius >= config.min_radius_m && ls->radius <= config.max_radius_m) start = *ls;
+  }
+  const auto thr = config.distance_threshold_m;
+  auto collect = [&](const Cylinder& cyl) {
+    std::vector<int> local;
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = g.points[i].cast<double>();
+      if (!(std::abs(cyl.signedDistance(p)) <= thr)) continue;
+      const Eigen::Vector3f e = cyl.radialDirection(p).cast<float>();
+      if (std::abs(e.dot(g.normals[i])) >= cos_tol) local.push_back(i);
+    }
+    return local;
+  };
+  auto refit = [&](const std::vector<int>& local) -> std::optional<Cylinder> {
+    auto cyl = fitCylinderLeastSquares(pick(g.points, local), start);
+    if (!cyl || cyl->radius < config.min_radius_m || cyl->radius > config.max_radius_m) {
+      return std::nullopt;
+    }
+    return cyl;
+  };
+  auto dist = [&](const Cylinder& cyl, int i) { return cyl.signedDistance(g.points[i].cast<double>()); };
+  finishResult(out, start, g.cloud_index, config.min_inliers, collect, refit, dist);
+  out.model = best_model;  // the minimal-sample model (the refit started from `start`)
+  out.num_sample_inliers = static_cast<int>(collect(best_model).size());
+  return out;
+}
+
+RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud,
+                                         const CylinderRansacConfig& config, Rng& rng) {
+  return fitCylinderRansac(cloud, allIndices(cloud.size()), config, rng);
+}
+
+// ---- Plane extraction ---------------------------------------------------------------------------
+
+namespace {
+
+template <typename Cluster>
+PlaneExtractionResult extractPlanesImpl(const PointCloud& cloud,
+                                        const PlaneExtractionConfig& config, Rng& rng,
+                                        Cluster&& cluster) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("extractPlanes: ", e);
+  PlaneExtractionResult out;
+  std::vector<int> remaining = allIndices(cloud.size());
+  std::vector<char> taken(cloud.size(), 0);
+  while (static_cast<int>(out.planes.size()) < config.max_planes &&
+         static_cast<int>(remaining.size()) >= config.ransac.min_inliers) {
+    RansacResult<Plane> fit = fitPlaneRansac(cloud, remaining, config.ransac, rng);
+    if (!fit.found) break;  // no plane with the minimal support is left (§3.1.2)
+    ExtractedPlane plane;
+    plane.plane = fit.refined;
+    plane.rms_error_m = fit.rms_error;
+    plane.inliers = std::move(fit.inliers);
+    for (const int i : plane.inliers) taken[i] = 1;
+    if (config.split_clusters) plane.clusters = cluster(plane.inliers);
+    out.planes.push_back(std::move(plane));
+    std::erase_if(remaining, [&](int i) { return taken[i] != 0; });
+  }
+  out.remaining = std::move(remaining);
+  return out;
+}
+
+}  // namespace
+
+PlaneExtractionResult extractPlanes(const PointCloud& cloud, const PlaneExtractionConfig& config,
+                                    Rng& rng) {
+  return extractPlanesImpl(cloud, config, rng, [&](const std::vector<int>& inliers) {
+    return euclideanClusters(cloud, inliers, config.clustering);
+  });
+}
+
+PlaneExtractionResult extractPlanes(const OrganizedCloud& cloud,
+                                    const PlaneExtractionConfig& config, Rng& rng) {
+  return extractPlanesImpl(cloud.cloud, config, rng, [&](const std::vector<int>& inliers) {
+    return euclideanClustersOrganized(cloud, inliers, config.clustering);
+  });
+}
+
+}  // namespace nudge
