@@ -8,7 +8,8 @@ set(NUDGE_SHARED_DIR ${NUDGE_SHARED_DIR} CACHE PATH "Folder holding assets/ycb a
 add_library(nudge_test_support INTERFACE)
 target_compile_definitions(nudge_test_support INTERFACE
   NUDGE_SHARED_DIR="${NUDGE_SHARED_DIR}"
-  NUDGE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data")
+  NUDGE_TEST_DATA_DIR="${CMAKE_CURRENT_SOURCE_DIR}/data"
+  NUDGE_CLI="$<TARGET_FILE:nudge>")
 target_include_directories(nudge_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(nudge_test_support INTERFACE nudge::eval GTest::gtest GTest::gtest_main
                                                    nlohmann_json::nlohmann_json)
@@ -19,5 +20,6 @@ foreach(source ${nudge_test_sources})
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE nudge_test_support)
   nudge_set_warnings(${name})
+  add_dependencies(${name} nudge)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()

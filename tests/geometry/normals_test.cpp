@@ -30,6 +30,7 @@ NormalErrors compare(const testing::Rendered& r, const OrganizedCloud& oc, const
     if (only_shape >= 0 && r.shape_id[cell] != only_shape) continue;
     ++e.points;
     if (nr.normals_W[i].squaredNorm() == 0.0f) continue;
+    EXPECT_NEAR(nr.normals_W[i].norm(), 1.0f, 1e-4f) << "normals are unit vectors";
     e.deg.push_back(angleDeg(nr.normals_W[i].cast<double>(), r.normal_W[cell]));
   }
   return e;
@@ -72,6 +73,54 @@ TEST(SmallestEigen3, AgreesWithEigenSolver) {
   EXPECT_FALSE(detail::smallestEigen3<double>(Eigen::Matrix3d::Identity()).ok);
   const Eigen::Vector3d dir = Eigen::Vector3d(1, 2, 3).normalized();
   EXPECT_FALSE(detail::smallestEigen3<double>(dir * dir.transpose()).ok) << "rank 1: a line";
+}
+
+TEST(SmallestEigen3Batch, AgreesWithTheScalarSolver) {
+  Rng rng(4);
+  constexpr int N = 64;
+  int solved = 0, deferred = 0, degenerate = 0;
+  for (int round = 0; round < 20; ++round) {
+    detail::Eigen3Batch<N> batch;
+    std::vector<Eigen::Matrix3d> C(N);
+    for (int k = 0; k < N; ++k) {
+      const Eigen::Matrix3d R = testing::randomRotation(rng);
+      Eigen::Vector3d l(std::pow(10.0, rng.uniform(-9, -4)), std::pow(10.0, rng.uniform(-5, -3)),
+                        std::pow(10.0, rng.uniform(-4, -3)));
+      if (k % 16 == 0) l = Eigen::Vector3d(1e-5, 1.1e-5, 2e-5);  // near-isotropic
+      if (k % 16 == 1) l = Eigen::Vector3d(0, 0, 1e-4);          // a line
+      if (k % 16 == 2) l.setZero();                                // a point
+      C[k] = R * l.asDiagonal() * R.transpose();
+      batch.c00[k] = static_cast<float>(C[k](0, 0));
+      batch.c01[k] = static_cast<float>(C[k](0, 1));
+      batch.c02[k] = static_cast<float>(C[k](0, 2));
+      batch.c11[k] = static_cast<float>(C[k](1, 1));
+      batch.c12[k] = static_cast<float>(C[k](1, 2));
+      batch.c22[k] = static_cast<float>(C[k](2, 2));
+    }
+    detail::smallestEigen3Batch(batch);
+    for (int k = 0; k < N; ++k) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> ref(C[k]);
+      const Eigen::Vector3d l = ref.eigenvalues();
+      if (batch.status[k] == 2.0f) {
+        ++degenerate;
+        EXPECT_LE(l[1], 1e-5 * l[2] + 1e-30) << "only lines and points are degenerate";
+        continue;
+      }
+      if (batch.status[k] == 1.0f) {
+        ++deferred;
+        EXPECT_GT(l[0], 0.05 * l[1]) << "only non-flat neighbourhoods are deferred";
+        continue;
+      }
+      ++solved;
+      const Eigen::Vector3d n(batch.nx[k], batch.ny[k], batch.nz[k]);
+      EXPECT_NEAR(n.norm(), 1.0, 1e-5);
+      EXPECT_GT(std::abs(n.dot(ref.eigenvectors().col(0))), std::cos(1e-3)) << "within 0.06 deg";
+      EXPECT_NEAR(batch.variation[k], l[0] / l.sum(), 1e-3);
+    }
+  }
+  EXPECT_GT(solved, 700);  // the random l0 and l1 ranges overlap: some are not flat
+  EXPECT_GE(deferred, 20);
+  EXPECT_GE(degenerate, 40);
 }
 
 class OrganizedNormals : public ::testing::Test {

@@ -127,15 +127,16 @@ struct Eigen3Batch {
   Arr c00, c01, c02, c11, c12, c22;  ///< input entries (zero for unused slots)
   Arr nx, ny, nz;                    ///< output unit eigenvector of l0
   Arr variation;                     ///< output l0 / (l0 + l1 + l2)
-  /// Output: 0 = solved; 1 = not reliable here (l0 > l1 / 4 or a near-repeated l0), to be
+  /// Output: 0 = solved; 1 = not reliable here (l0 > l1 / 10 or a near-repeated l0), to be
   /// solved by smallestEigen3(); 2 = degenerate (zero, rank 1, or l1 <= 1e-6 l2: a line).
   Arr status;
 };
 
 /// smallestEigen3 for N matrices at once, branch-free so that Eigen evaluates every step with
-/// SIMD packets (4-8 matrices per instruction): two Newton steps from c / b, no loop and no
-/// trigonometric fallback. For l0 <= l1 / 4 (every surface patch that is not a corner) the first
-/// step is within l0 l0 / l1 and two more leave an eigenvector error below 1e-4 rad; other
+/// SIMD packets (4-8 matrices per instruction): the estimate c / b and one Newton step, no loop
+/// and no trigonometric fallback. For l0 <= l1 / 10 (every surface patch that is not a corner
+/// or a noise blob) c / b is within ~l0^2 / l1 <= l1 / 100 of l0, the Newton step squares that
+/// relative error to ~1e-4, and the eigenvector error is below 1e-4 rad (0.006 deg); other
 /// matrices are marked status 1 for the scalar solver.
 template <int N>
 inline void smallestEigen3Batch(Eigen3Batch<N>& io) {
@@ -153,7 +154,7 @@ inline void smallestEigen3Batch(Eigen3Batch<N>& io) {
   const Arr c = a00 * m0 - a01 * (a01 * a22 - a12 * a02) + a02 * (a01 * a12 - a11 * a02);
   const Arr b_safe = (b > tiny_b).select(b, Arr::Ones());
   Arr l0 = (c / b_safe).max(0.0f);
-  for (int it = 0; it < 2; ++it) {
+  {  // one Newton step
     const Arr p = ((a - l0) * l0 - b) * l0 + c;
     const Arr dp = (2.0f * a - 3.0f * l0) * l0 - b;
     l0 = (dp < -tiny).select(l0 - p / dp.min(-tiny), l0);
@@ -172,21 +173,22 @@ inline void smallestEigen3Batch(Eigen3Batch<N>& io) {
   const Arr n01 = x01 * x01 + y01 * y01 + z01 * z01;
   const Arr n02 = x02 * x02 + y02 * y02 + z02 * z02;
   const Arr n12 = x12 * x12 + y12 * y12 + z12 * z12;
-  const auto pick02 = n02 > n01;
-  Arr best = pick02.select(n02, n01);
-  Arr vx = pick02.select(x02, x01), vy = pick02.select(y02, y01), vz = pick02.select(z02, z01);
-  const auto pick12 = n12 > best;
-  best = pick12.select(n12, best);
-  vx = pick12.select(x12, vx);
-  vy = pick12.select(y12, vy);
-  vz = pick12.select(z12, vz);
+  // The masks are materialized: a lazy `n12 > best` would be re-evaluated after `best` changes.
+  using Mask = Eigen::Array<bool, N, 1>;
+  const Mask pick02 = n02 > n01;
+  const Arr best01 = pick02.select(n02, n01);
+  const Mask pick12 = n12 > best01;
+  const Arr best = pick12.select(n12, best01);
+  const Arr vx = pick12.select(x12, pick02.select(x02, x01));
+  const Arr vy = pick12.select(y12, pick02.select(y02, y01));
+  const Arr vz = pick12.select(z12, pick02.select(z02, z01));
   const Arr inv_len = (best > tiny).select(best.max(tiny).sqrt().inverse(), Arr::Zero());
   io.nx = vx * inv_len;
   io.ny = vy * inv_len;
   io.nz = vz * inv_len;
   io.variation = (a > tiny).select(l0 / a.max(tiny), Arr::Zero());
-  const auto degenerate = (b <= tiny_b) || (l1 <= 1e-6f * l2);
-  const auto unreliable = (l0 > 0.25f * l1) || (best <= tiny);
+  const Mask degenerate = (b <= tiny_b) || (l1 <= 1e-6f * l2);
+  const Mask unreliable = (l0 > 0.1f * l1) || (best <= tiny);
   io.status = degenerate.select(Arr::Constant(2.0f), unreliable.select(Arr::Ones(), Arr::Zero()));
 }
 

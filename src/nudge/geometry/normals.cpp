@@ -32,8 +32,9 @@ inline bool normalFromCovariance(const Eigen::Matrix<S, 3, 3>& C, const Eigen::M
   return true;
 }
 
-/// Moments of one grid cell: count, sum of q (3), sum of q q^T (upper triangle, 6).
-using Moments = std::array<double, 10>;
+/// Moments of one grid cell: sum of q (3), sum of q q^T (upper triangle, 6). No count: windows
+/// never contain an invalid cell (those are borders), so a window's count is its area.
+using Moments = std::array<double, 9>;
 
 }  // namespace
 
@@ -159,18 +160,17 @@ NormalResult estimateOrganizedNormals(const OrganizedCloud& cloud,
       if (cloud.index[base + c] >= 0) {
         const Eigen::Vector3f p = offset(base + c);
         const double x = p.x(), y = p.y(), w = p.z();
-        row_sum[0] += 1.0;
-        row_sum[1] += x;
-        row_sum[2] += y;
-        row_sum[3] += w;
-        row_sum[4] += x * x;
-        row_sum[5] += x * y;
-        row_sum[6] += x * w;
-        row_sum[7] += y * y;
-        row_sum[8] += y * w;
-        row_sum[9] += w * w;
+        row_sum[0] += x;
+        row_sum[1] += y;
+        row_sum[2] += w;
+        row_sum[3] += x * x;
+        row_sum[4] += x * y;
+        row_sum[5] += x * w;
+        row_sum[6] += y * y;
+        row_sum[7] += y * w;
+        row_sum[8] += w * w;
       }
-      for (int m = 0; m < 10; ++m) out[c + 1][m] = above[c + 1][m] + row_sum[m];
+      for (int m = 0; m < 9; ++m) out[c + 1][m] = above[c + 1][m] + row_sum[m];
     }
   };
 
@@ -222,21 +222,22 @@ NormalResult estimateOrganizedNormals(const OrganizedCloud& cloud,
       if (h < std::min(config.min_half_window, h_metric)) continue;
       const int r0 = std::max(0, r - h), r1 = std::min(gh, r + h + 1);
       const int c0 = std::max(0, c - h), c1 = std::min(gw, c + h + 1);
+      const int count = (r1 - r0) * (c1 - c0);  // every cell of the window is valid
+      if (count < config.min_points) continue;
       const Moments* top = integral_row(r0);
       const Moments* bottom = integral_row(r1);
       Moments s;
-      for (int m = 0; m < 10; ++m) s[m] = bottom[c1][m] - top[c1][m] - bottom[c0][m] + top[c0][m];
-      if (s[0] < config.min_points) continue;
-      const double inv_n = 1.0 / s[0];
-      const double mx = s[1] * inv_n, my = s[2] * inv_n, mz = s[3] * inv_n;
+      for (int m = 0; m < 9; ++m) s[m] = bottom[c1][m] - top[c1][m] - bottom[c0][m] + top[c0][m];
+      const double inv_n = 1.0 / count;
+      const double mx = s[0] * inv_n, my = s[1] * inv_n, mz = s[2] * inv_n;
       const int k = batch_size++;
       batch_cell[k] = a;
-      batch.c00[k] = static_cast<float>(s[4] * inv_n - mx * mx);
-      batch.c01[k] = static_cast<float>(s[5] * inv_n - mx * my);
-      batch.c02[k] = static_cast<float>(s[6] * inv_n - mx * mz);
-      batch.c11[k] = static_cast<float>(s[7] * inv_n - my * my);
-      batch.c12[k] = static_cast<float>(s[8] * inv_n - my * mz);
-      batch.c22[k] = static_cast<float>(s[9] * inv_n - mz * mz);
+      batch.c00[k] = static_cast<float>(s[3] * inv_n - mx * mx);
+      batch.c01[k] = static_cast<float>(s[4] * inv_n - mx * my);
+      batch.c02[k] = static_cast<float>(s[5] * inv_n - mx * mz);
+      batch.c11[k] = static_cast<float>(s[6] * inv_n - my * my);
+      batch.c12[k] = static_cast<float>(s[7] * inv_n - my * mz);
+      batch.c22[k] = static_cast<float>(s[8] * inv_n - mz * mz);
       if (batch_size == kBatch) flush();
     }
   }

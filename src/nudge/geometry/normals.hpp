@@ -60,17 +60,19 @@ struct OrganizedNormalConfig {
 /// covariance mode): the covariance of any window costs O(1), so the cost does not depend on
 /// radius_m. Depth discontinuities: cells that are invalid or jump in depth to a neighbour are
 /// borders, and each cell's window is shrunk to stay inside its distance to the nearest border
-/// (a Chebyshev distance transform), so no window ever straddles two surfaces. Cells within min_half_window cells of a
-/// border or an invalid cell therefore get no normal. Normals point towards the
-/// camera (n . (c_W - p_W) > 0). Single-threaded; ~10 ms at 640x480 on one core (see
-/// bench/geometry_bench.cpp). Throws nudge::Error for an invalid config.
+/// (a Chebyshev distance transform), so no window ever straddles two surfaces; cells within
+/// min_half_window cells of a border therefore get no normal. The covariances are solved in SIMD
+/// batches (eigen33.hpp). Normals point towards the camera (n . (c_W - p_W) > 0).
+/// Single-threaded: ~14 ms at 640x480 on one core (bench/geometry_bench.cpp). Throws
+/// nudge::Error for an invalid config.
 NormalResult estimateOrganizedNormals(const OrganizedCloud& cloud,
                                       const OrganizedNormalConfig& config = {});
 
 /// Options of estimateKnnNormals().
 struct KnnNormalConfig {
-  /// Neighbours per point (the point itself included). 20: with 2 mm noise and ~3 mm point
-  /// spacing this averages enough for ~5-10 deg normals while spanning only ~1 cm.
+  /// Neighbours per point (the point itself included). 20 spans ~1 cm at 2 mm point spacing and
+  /// gives ~7 deg median error at 1 mm noise (normals_test); when the noise is as large as the
+  /// spacing, k = 40 is needed for the same.
   int k = 20;
   /// Neighbours farther than this are ignored [m]; 0 = no limit. Keeps a sparse region's normal
   /// from mixing distant surfaces.

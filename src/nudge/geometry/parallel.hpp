@@ -5,7 +5,10 @@
 // reducing them in a fixed order afterwards.
 
 #include <algorithm>
+#include <atomic>
+#include <barrier>
 #include <exception>
+#include <mutex>
 #include <thread>
 #include <vector>
 
@@ -61,6 +64,62 @@ void parallelFor(int n, int num_threads, int min_items_per_thread, Fn&& fn) {
   const int by_work = std::max(1, n / std::max(1, min_items_per_thread));
   const int threads = std::min(resolveThreads(num_threads), by_work);
   parallelChunks(n, threads, threads, std::forward<Fn>(fn));
+}
+
+/// Rounds of parallel work on one team of threads started once (the caller included), for loops
+/// whose rounds are too short to start threads for each: every round, each thread t of
+/// `num_threads` calls work(t, num_threads); once all are done, one thread calls next(), which
+/// prepares the following round and returns false to stop (std::barrier's completion step, so
+/// no thread sees a half-prepared round). The caller prepares round 0 before the call. An
+/// exception from work or next stops the rounds and is rethrown on the calling thread.
+template <typename Work, typename Next>
+void teamRounds(int num_threads, Work&& work, Next&& next) {
+  num_threads = std::max(1, num_threads);
+  if (num_threads == 1) {
+    do {
+      work(0, 1);
+    } while (next());
+    return;
+  }
+  std::atomic<bool> failed{false};
+  bool stop = false;  // written only in the completion step, read after the barrier
+  std::exception_ptr error;
+  std::mutex error_mutex;
+  auto keep = [&](std::exception_ptr e) {
+    const std::lock_guard<std::mutex> lock(error_mutex);
+    if (!error) error = e;
+    failed = true;
+  };
+  auto completion = [&]() noexcept {
+    if (failed) {
+      stop = true;
+      return;
+    }
+    try {
+      stop = !next();
+    } catch (...) {
+      keep(std::current_exception());
+      stop = true;
+    }
+  };
+  std::barrier sync(num_threads, completion);
+  auto body = [&](int t) {
+    while (true) {
+      try {
+        work(t, num_threads);
+      } catch (...) {
+        keep(std::current_exception());
+      }
+      sync.arrive_and_wait();
+      if (stop) break;
+    }
+  };
+  std::vector<std::thread> team;
+  team.reserve(num_threads - 1);
+  for (int t = 1; t < num_threads; ++t) team.emplace_back(body, t);
+  body(0);
+  for (auto& th : team) th.join();
+  if (error) std::rethrow_exception(error);
 }
 
 }  // namespace nudge::detail

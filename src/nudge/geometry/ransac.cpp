@@ -1,6 +1,7 @@
 #include "nudge/geometry/ransac.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <numeric>
@@ -24,6 +25,13 @@ constexpr int kBatch = 32;
 constexpr int kDrawAttempts = 20;
 /// Scoring checks every this many points whether the sample can still beat the best so far.
 constexpr int kAbortStride = 1024;
+/// Circle searches per axis candidate of the cylinder search: each retry drops the inliers of a
+/// circle that covered too short an arc (a plane touching it), so that a cylinder seen beside
+/// one or two planes is still found.
+constexpr int kCircleAttempts = 3;
+/// Fewer candidates than this are scored on one thread: a batch of 32 samples over 2000 points
+/// takes ~0.1 ms, close to the cost of synchronizing a team of threads.
+constexpr int kMinPointsPerThread = 2000;
 
 // ---- Generic RANSAC engine ----------------------------------------------------------------------
 
@@ -79,7 +87,9 @@ bool drawSample(Rng& rng, int n, int k, const KdTree3f* tree, float radius,
 
 /// RANSAC over n items: solve(const int* sample) -> optional<Model>; score(model, to_beat) ->
 /// inlier count, which may stop early and return any value <= to_beat once the model cannot
-/// exceed to_beat. Best = highest score, earliest sample on ties.
+/// exceed to_beat. Best = highest score, earliest sample on ties. The samples of each batch are
+/// drawn sequentially from `rng` before the batch is scored in parallel (STYLE.md §8); the team
+/// of threads is started once per call, since a batch takes only ~0.1-1 ms.
 template <typename Model, typename Solve, typename Score>
 EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const KdTree3f* tree,
                               float sample_radius, Solve&& solve, Score&& score) {
@@ -92,22 +102,26 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
   std::vector<int> scores(kBatch);
   std::vector<KdNeighbor> nb;
   int needed = cfg.max_iterations;
-  while (res.iterations < needed) {
-    const int batch = std::min(kBatch, cfg.max_iterations - res.iterations);
-    // Draw all samples of the batch from the seeded generator before the parallel loop (§8).
+  int batch = 0;
+  int to_beat = -1;
+  auto draw = [&]() {  // sequential: the Rng stream does not depend on the thread count
+    batch = std::min(kBatch, cfg.max_iterations - res.iterations);
     for (int b = 0; b < batch; ++b) {
-      drawn[b] = drawSample(rng, n, k, tree, sample_radius, nb, &samples[static_cast<std::size_t>(b) * k]);
+      drawn[b] = drawSample(rng, n, k, tree, sample_radius, nb,
+                            &samples[static_cast<std::size_t>(b) * k]);
     }
-    const int to_beat = cfg.keep_all ? -1 : res.score;
-    detail::parallelChunks(batch, batch, cfg.num_threads, [&](int begin, int end, int) {
-      for (int b = begin; b < end; ++b) {
-        models[b].reset();
-        scores[b] = -1;
-        if (!drawn[b]) continue;
-        models[b] = solve(&samples[static_cast<std::size_t>(b) * k]);
-        if (models[b]) scores[b] = score(*models[b], to_beat);
-      }
-    });
+    to_beat = cfg.keep_all ? -1 : res.score;
+  };
+  auto work = [&](int t, int threads) {
+    for (int b = t; b < batch; b += threads) {
+      models[b].reset();
+      scores[b] = -1;
+      if (!drawn[b]) continue;
+      models[b] = solve(&samples[static_cast<std::size_t>(b) * k]);
+      if (models[b]) scores[b] = score(*models[b], to_beat);
+    }
+  };
+  auto next = [&]() {
     // Reduce in sample order: deterministic whatever the thread count.
     for (int b = 0; b < batch; ++b) {
       if (cfg.keep_all) {
@@ -125,7 +139,14 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
       needed = requiredIterations(static_cast<double>(res.score) / n, k, cfg.confidence,
                                   cfg.max_iterations);
     }
-  }
+    if (res.iterations >= needed) return false;
+    draw();
+    return true;
+  };
+  // Threads only pay off when a batch is long: below ~2000 points per sample, one thread.
+  const int threads = n >= kMinPointsPerThread ? std::min(detail::resolveThreads(cfg.num_threads), kBatch) : 1;
+  draw();
+  detail::teamRounds(threads, work, next);
   return res;
 }
 
@@ -282,11 +303,21 @@ std::string checkRadii(const char* name, double lo, double hi) {
 
 // ---- 2-D circles (shared by fitCircleRansac and the cylinder's inner loop) ----------------------
 
+/// Circle RANSAC on 2-D points; if `dirs` is not empty (unit 2-D normals, zero = unknown), an
+/// inlier's normal must also lie within acos(cos_tol) of the radial direction.
 RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
+                                    std::span<const Eigen::Vector2d> dirs, double cos_tol,
                                     const CircleRansacConfig& cfg, Rng& rng) {
   RansacResult<Circle2D> out;
   const int n = static_cast<int>(pts.size());
   const double thr = cfg.distance_threshold_m;
+  auto is_inlier = [&](const Circle2D& c, int i) {
+    const Eigen::Vector2d w = pts[i] - c.center;
+    const double len = w.norm();
+    if (!(std::abs(len - c.radius) <= thr)) return false;
+    if (dirs.empty() || dirs[i].squaredNorm() < 0.25) return true;
+    return len > 0.0 && std::abs(dirs[i].dot(w)) >= cos_tol * len;
+  };
   EngineConfig ec{3, cfg.max_iterations, cfg.confidence, cfg.num_threads, false};
   auto solve = [&](const int* s) -> std::optional<Circle2D> {
     auto c = circleFromPoints(pts[s[0]], pts[s[1]], pts[s[2]]);
@@ -294,7 +325,7 @@ RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
     return c;
   };
   auto score = [&](const Circle2D& c, int to_beat) {
-    return countInliers(n, to_beat, [&](int i) { return std::abs(c.signedDistance(pts[i])) <= thr; });
+    return countInliers(n, to_beat, [&](int i) { return is_inlier(c, i); });
   };
   const auto best = runRansac<Circle2D>(n, ec, rng, nullptr, 0.0f, solve, score);
   out.iterations = best.iterations;
@@ -305,7 +336,7 @@ RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
   auto collect = [&](const Circle2D& c) {
     std::vector<int> local;
     for (int i = 0; i < n; ++i) {
-      if (std::abs(c.signedDistance(pts[i])) <= thr) local.push_back(i);
+      if (is_inlier(c, i)) local.push_back(i);
     }
     return local;
   };
@@ -320,6 +351,27 @@ RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
   auto dist = [&](const Circle2D& c, int i) { return c.signedDistance(pts[i]); };
   finishResult(out, best.model, {}, cfg.min_inliers, collect, refit, dist);
   return out;
+}
+
+/// Angular bins of arcCoverageDeg(): 10 deg resolves a quarter circle into 9 bins.
+constexpr int kArcBins = 36;
+/// A bin counts as covered if it holds this fraction of the points: 2 % is a fifth of the
+/// share of a bin of a uniformly covered half circle, yet above stray outliers in the band.
+constexpr double kArcBinShare = 0.02;
+
+/// The part of the circle [deg] that `points` (on or near it) cover, in 10 deg bins.
+double arcCoverageDeg(std::span<const Eigen::Vector2d> points, const Eigen::Vector2d& center) {
+  if (points.empty()) return 0.0;
+  std::array<int, kArcBins> bins{};
+  for (const auto& q : points) {
+    const Eigen::Vector2d w = q - center;
+    const double a = std::atan2(w.y(), w.x());  // (-pi, pi]
+    const int b = std::clamp(static_cast<int>((a + M_PI) / (2.0 * M_PI) * kArcBins), 0, kArcBins - 1);
+    ++bins[b];
+  }
+  const double min_count = std::max(1.0, kArcBinShare * static_cast<double>(points.size()));
+  const auto covered = std::count_if(bins.begin(), bins.end(), [&](int c) { return c >= min_count; });
+  return 360.0 * static_cast<double>(covered) / kArcBins;
 }
 
 }  // namespace
@@ -380,6 +432,8 @@ std::string CylinderRansacConfig::validate() const {
     os << "CylinderRansacConfig.axis_candidates = " << axis_candidates << " must be >= 1";
   } else if (circle_iterations < 1) {
     os << "CylinderRansacConfig.circle_iterations = " << circle_iterations << " must be >= 1";
+  } else if (!(min_arc_deg >= 0.0 && min_arc_deg <= 360.0)) {
+    os << "CylinderRansacConfig.min_arc_deg = " << min_arc_deg << " must be within [0, 360]";
   }
   return os.str();
 }
@@ -519,7 +573,7 @@ RansacResult<Circle2D> fitCircleRansac(std::span<const Eigen::Vector2d> points,
   for (std::size_t i = 0; i < points.size(); ++i) {
     NUDGE_CHECK(points[i].allFinite(), "fitCircleRansac: point ", i, " is not finite");
   }
-  return circleRansac(points, config, rng);
+  return circleRansac(points, {}, 0.0, config, rng);
 }
 
 namespace {
@@ -651,29 +705,53 @@ RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<cons
       on_circle = greatCircleInliers(g.normals, axis, sin_tol);
     }
     if (static_cast<int>(on_circle.size()) < std::max(3, config.min_inliers)) continue;
-    Eigen::Vector3d u = axis.unitOrthogonal();
-    Eigen::Vector3d v = axis.cross(u);
-    std::vector<Eigen::Vector2d> q;
-    q.reserve(on_circle.size());
-    for (const int i : on_circle) {
-      const Eigen::Vector3d p = g.points[i].cast<double>();
-      q.emplace_back(p.dot(u), p.dot(v));
-    }
-    const RansacResult<Circle2D> circle = circleRansac(q, cc, rng);
-    if (circle.inliers.empty()) continue;
-    const int support = static_cast<int>(circle.inliers.size());
-    if (support > best_support) {
-      best_support = support;
-      best_model.axis = axis;
-      best_model.point = circle.refined.center.x() * u + circle.refined.center.y() * v;
-      best_model.radius = circle.refined.radius;
-      best_local.clear();
-      for (const int k : circle.inliers) best_local.push_back(on_circle[k]);
+    const Eigen::Vector3d u = axis.unitOrthogonal();
+    const Eigen::Vector3d v = axis.cross(u);
+    // Points projected along the axis, with their normals projected likewise (unit 2-D
+    // normals; the great-circle test keeps them within normal_angle_tol_deg of the plane).
+    std::vector<int> active = on_circle;  // indices into g of the points still in play
+    for (int attempt = 0; attempt < kCircleAttempts && !active.empty(); ++attempt) {
+      std::vector<Eigen::Vector2d> q, d;
+      q.reserve(active.size());
+      d.reserve(active.size());
+      for (const int i : active) {
+        const Eigen::Vector3d p = g.points[i].cast<double>();
+        const Eigen::Vector3d nrm = g.normals[i].cast<double>();
+        q.emplace_back(p.dot(u), p.dot(v));
+        d.emplace_back(Eigen::Vector2d(nrm.dot(u), nrm.dot(v)).normalized());
+      }
+      const RansacResult<Circle2D> circle = circleRansac(q, d, cos_tol, cc, rng);
+      if (circle.inliers.empty()) break;
+      std::vector<Eigen::Vector2d> on_arc;
+      for (const int k : circle.inliers) on_arc.push_back(q[k]);
+      if (arcCoverageDeg(on_arc, circle.refined.center) < config.min_arc_deg) {
+        // A short arc: typically a plane touching the circle. Drop it and look again.
+        std::vector<char> drop(active.size(), 0);
+        for (const int k : circle.inliers) drop[k] = 1;
+        std::vector<int> kept;
+        for (std::size_t k = 0; k < active.size(); ++k) {
+          if (!drop[k]) kept.push_back(active[k]);
+        }
+        active = std::move(kept);
+        continue;
+      }
+      const int support = static_cast<int>(circle.inliers.size());
+      if (support > best_support) {
+        best_support = support;
+        best_model.axis = axis;
+        best_model.point = circle.refined.center.x() * u + circle.refined.center.y() * v;
+        best_model.radius = circle.refined.radius;
+        best_local.clear();
+        for (const int k : circle.inliers) best_local.push_back(active[k]);
+      }
+      break;
     }
   }
   if (best_support < 0) {
     out.message = "no great circle of the normals held min_inliers = " +
-                  std::to_string(config.min_inliers) + " normals with a circle in the radius range";
+                  std::to_string(config.min_inliers) +
+                  " normals with a circle in the radius range covering min_arc_deg = " +
+                  std::to_string(config.min_arc_deg);
     return out;
   }
 
@@ -704,6 +782,23 @@ RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<cons
   finishResult(out, start, g.cloud_index, config.min_inliers, collect, refit, dist);
   out.model = best_model;  // the minimal-sample model (the refit started from `start`)
   out.num_sample_inliers = static_cast<int>(collect(best_model).size());
+  if (out.found) {  // the refit may have slid onto a plane: check the arc again
+    const Eigen::Vector3d u = out.refined.axis.unitOrthogonal();
+    const Eigen::Vector3d v = out.refined.axis.cross(u);
+    std::vector<Eigen::Vector2d> on_arc;
+    for (const int i : collect(out.refined)) {
+      const Eigen::Vector3d p = g.points[i].cast<double>();
+      on_arc.emplace_back(p.dot(u), p.dot(v));
+    }
+    const Eigen::Vector2d c(out.refined.point.dot(u), out.refined.point.dot(v));
+    const double arc = arcCoverageDeg(on_arc, c);
+    if (arc < config.min_arc_deg) {
+      out.found = false;
+      out.message = "the refined cylinder's inliers cover " + std::to_string(arc) +
+                    " deg of its circumference, less than min_arc_deg = " +
+                    std::to_string(config.min_arc_deg);
+    }
+  }
   return out;
 }
 

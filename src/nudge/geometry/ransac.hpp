@@ -163,6 +163,11 @@ struct CylinderRansacConfig {
   /// planes the top great circle need not be the cylinder's (Figure 3.2).
   int axis_candidates = 3;
   int circle_iterations = 500;  ///< inner loop (3-point circles), see CircleRansacConfig
+  /// A circle whose inliers cover less of its circumference than this [deg] (in 10 deg bins)
+  /// is rejected: a plane, a cylinder of infinite radius, touches any circle along a short arc
+  /// near the tangent point, and would otherwise pass for a large cylinder. A visible cylinder
+  /// shows about half its circumference (§3.1.2, Figure 3.2); 90 leaves room for occlusion.
+  double min_arc_deg = 90.0;
   double confidence = 0.999;    ///< adaptive stopping of both loops, as PlaneRansacConfig
   int min_inliers = 200;        ///< as PlaneRansacConfig
   int num_threads = 0;          ///< 0 = all hardware threads; results do not depend on it
@@ -172,10 +177,13 @@ struct CylinderRansacConfig {
 
 /// Best cylinder among `candidates` (§3.1.2): great-circle RANSAC on the candidates' normals for
 /// axis candidates, each refined by a least-squares great circle; for each, circle RANSAC on the
-/// great-circle inliers projected onto the plane orthogonal to the axis; the best cylinder is
-/// refined by geometric least squares (fitCylinderLeastSquares) on its inliers. An inlier is
-/// within distance_threshold_m of the surface with its normal within normal_angle_tol_deg of the
-/// radial direction. Requires normals (throws nudge::Error otherwise); candidates with unknown
+/// great-circle inliers projected onto the plane orthogonal to the axis (with their projected
+/// normals checked against the radial direction, and circles covering less than min_arc_deg
+/// dropped and searched again); the best cylinder is refined by geometric least squares
+/// (fitCylinderLeastSquares) on its inliers. An inlier is within distance_threshold_m of the
+/// surface with its normal within normal_angle_tol_deg of the radial direction. Large planes
+/// should be removed first (extractPlanes(), as §3.1.2 removes each plane's inliers): they crowd
+/// the Gaussian image. Requires normals (throws nudge::Error otherwise); candidates with unknown
 /// (zero) normals are skipped. `iterations` counts the outer loop's samples.
 RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<const int> candidates,
                                          const CylinderRansacConfig& config, Rng& rng);

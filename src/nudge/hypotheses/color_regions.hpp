@@ -18,8 +18,9 @@ namespace nudge {
 /// regions: (1) it records a region's stability margin only when that region, as the surviving
 /// union-find root (chosen by rank, not size), absorbs another of >= 1 % of its size, so a region
 /// absorbed into a larger-rank one (an object merging into the table) keeps margin 0 and is
-/// dropped; (2) its thresholds end at ~4.8x the mean edge, so regions bounded by stronger edges
-/// never finish evolving; (3) it reports nothing below ~100 px. Measured on 30 random scenes of a
+/// dropped; (2) its thresholds (chi2(3) quantiles times the mean edge) stop below 5x the mean
+/// edge, so stronger edges are never merged and regions bounded by them never finish evolving;
+/// (3) it reports nothing below ~100 px whatever min_area says. Measured on 30 random scenes of a
 /// 60x40 uniform patch on textured noise (downscale 2): best-region IoU >= 0.8 in 30/30 scenes with
 /// kNudge, 5/30 with kOpenCv (edge_blur_size 0) and 0/30 (edge_blur_size 3). On 16 annotated
 /// objects of three real frames (tests/hypotheses/height_filter_test.cpp) kNudge gives all 16 a
@@ -49,7 +50,8 @@ struct ColorRegionConfig {
   /// MSER's delta, in evolution steps: a state's variation is its relative area growth until
   /// `delta` steps later. 5 of max_evolution = 200 steps (2.5 % of the edges) is MSER's usual
   /// value (OpenCV's default); on three annotated real frames 10 loses the white bowl of
-  /// ucn_demo/000000, and 3 gives ~40 % more regions without finding more objects.
+  /// ucn_demo/000000, and 3 gives ~40 % more regions without finding more objects. kNudge only
+  /// (OpenCV's MSCR ignores it).
   int delta = 5;
   /// States whose variation exceeds this are not stable. 0.25 is MSER's usual value (OpenCV's
   /// default): on three annotated real frames 0.1 finds the same 16 objects with ~25 % fewer
@@ -59,8 +61,8 @@ struct ColorRegionConfig {
   /// than this fraction, only the more stable is kept; 0.2 (OpenCV's and Forssén's) removes
   /// near-identical nested regions early.
   double min_diversity = 0.2;
-  /// Number of evolution steps; 200 (Forssén's and OpenCV's) resolves the edge distribution finely
-  /// enough that a region completes within a few steps and stays unchanged over more than delta.
+  /// Number of evolution steps; 200 is Forssén's and OpenCV's value. With kNudge each step merges
+  /// 0.5 % of the edges, fine enough that delta = 5 steps is a short stretch of the evolution.
   int max_evolution = 200;
   /// kOpenCv only: a merge that grows a region by more than this factor restarts its stability
   /// measurement; OpenCV's (Forssén's) 1.01.
@@ -77,7 +79,7 @@ struct ColorRegionConfig {
   int edge_blur_size = 0;
   /// MSCR runs on the image shrunk by this factor (1, 2 or 4, INTER_AREA) and the regions are
   /// mapped back to full resolution (each pixel becomes its factor x factor block, so borders are
-  /// quantized to `factor` px). At 640x480 on one core kNudge takes ~30 ms at 2 and ~250 ms at 1
+  /// quantized to `factor` px). At 640x480 on one core kNudge takes ~30 ms at 2 and ~135 ms at 1
   /// (bench/hypotheses_cues_bench.cpp), against a budget of 80 ms; both find a region on each of
   /// the 16 annotated real objects. 4 is faster still but quantizes borders to 4 px.
   int downscale = 2;

@@ -27,8 +27,8 @@ struct SaliencyConfig {
   /// 320x240 image (sigma ~5 px) and the wide one on an 80x60 image (sigma ~10 px), instead of
   /// 81- and 641-tap kernels at full resolution: ~2 ms instead of ~230 ms on one core. A blur of
   /// >= 4 px on the shrunk image is smooth enough for bilinear enlargement: against
-  /// full-resolution blurs the normalized map differs by at most 0.03 and on average 0.003 on
-  /// ucn_demo frames (tests/hypotheses/saliency_test.cpp).
+  /// full-resolution blurs the normalized map differs by at most 0.031 and on average 0.002-0.004
+  /// on ucn_demo frames (tests/hypotheses/saliency_test.cpp).
   double min_downscaled_sigma_px = 4.0;
   /// Upper bound of the shrink factor, so that the wide blur still has an 80x60 grid at 640x480.
   int max_blur_downscale = 8;
@@ -42,8 +42,8 @@ struct SaliencyConfig {
   /// the image is table (on ucn_demo 000000/000005 and pcl_milk_cartoon it came out at 0.29-0.40).
   /// 0.3 was chosen on those three frames' 16 annotated objects: a salient region that passes the
   /// height filter lies on 14 of them with 0.3 (and with Otsu), on 11 with 0.4, 8 with 0.5 (only
-  /// the strongest peaks survive), and 10 with 0.2 (neighbouring objects and their shadows merge
-  /// into blobs above max_area_fraction).
+  /// the strongest peaks survive), and 10 with 0.2 (regions spread over several objects and the
+  /// table between them).
   double relative_threshold = 0.3;
   /// Regions smaller than this are dropped [px at 640x480]. After a sigma = 10 px blur anything
   /// below ~20x20 px is the tip of a weak peak, not an object.
