@@ -247,6 +247,54 @@ TEST(CylinderRansac, RecoversCylinderFrom70PercentOutliers) {
   EXPECT_EQ(r1.refined.axis, r2.refined.axis);
 }
 
+/// A can standing on a table in front of a wall. The planes' normals lie on every great circle
+/// through them, so they must be extracted first (§3.1.2 removes each plane's inliers); on their
+/// own they must not pass for a cylinder (a plane touches a circle only along a short arc).
+TEST(CylinderRansac, CanBesidePlanesAfterPlaneExtraction) {
+  Rng rng(42);
+  const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ(), base(0.1, 0.0, 0.0);
+  const Eigen::Vector3d view(0.1, -0.7, 0.6);
+  Eigen::Vector3d to_view = view - base;
+  to_view -= to_view.dot(axis) * axis;
+  const Eigen::Vector3d u = to_view.normalized(), v = axis.cross(u);
+  PointCloud planes, scene;
+  for (int i = 0; i < 15000; ++i) {  // table z = 0 around the can
+    const Eigen::Vector3d p(rng.uniform(-0.4, 0.4), rng.uniform(-0.3, 0.4), rng.normal(0, 0.001));
+    if ((p - base).head<2>().norm() > 0.04) planes.push_back(p.cast<float>());
+  }
+  for (int i = 0; i < 8000; ++i) {  // wall y = 0.4
+    planes.push_back(Eigen::Vector3f(static_cast<float>(rng.uniform(-0.4, 0.4)), static_cast<float>(0.4 + rng.normal(0, 0.001)),
+                                     static_cast<float>(rng.uniform(0, 0.4))));
+  }
+  for (int i = 0; i < 3000; ++i) {  // can: r = 3.5 cm, 12 cm high, visible half
+    const double a = rng.uniform(-M_PI / 2, M_PI / 2);
+    scene.push_back((base + rng.uniform(0, 0.12) * axis + (0.035 + rng.normal(0, 0.001)) * (std::cos(a) * u + std::sin(a) * v))
+                        .cast<float>());
+  }
+  scene.points_W.insert(scene.points_W.end(), planes.points_W.begin(), planes.points_W.end());
+  scene.colors.resize(scene.points_W.size(), Rgb8::Zero());
+  scene.pixels.resize(scene.points_W.size(), PointCloud::noPixel());
+  KnnNormalConfig nc;
+  nc.viewpoint_W = view;
+  planes.normals_W = estimateKnnNormals(planes, nc).normals_W;
+  scene.normals_W = estimateKnnNormals(scene, nc).normals_W;
+
+  const auto only_planes = fitCylinderRansac(planes, CylinderRansacConfig{}, rng);
+  EXPECT_FALSE(only_planes.found) << "radius " << only_planes.refined.radius;
+
+  PlaneExtractionConfig pe;
+  pe.ransac.min_inliers = 2000;
+  const auto extracted = extractPlanes(scene, pe, rng);
+  ASSERT_EQ(extracted.planes.size(), 2u);
+  const auto res = fitCylinderRansac(scene, extracted.remaining, CylinderRansacConfig{}, rng);
+  ASSERT_TRUE(res.found) << res.message;
+  EXPECT_LT(axisAngleDeg(res.refined.axis, axis), 3.0);
+  EXPECT_NEAR(res.refined.radius, 0.035, 0.003);
+  const Eigen::Vector3d w = res.refined.point - base;
+  EXPECT_LT((w - w.dot(axis) * axis).norm(), 0.003);
+  EXPECT_GT(static_cast<double>(res.inliers.size()), 0.9 * 3000);
+}
+
 TEST(CylinderRansac, RequiresNormals) {
   Rng rng(40);
   PointCloud cloud;

@@ -290,3 +290,32 @@ TEST(World, BadConfigurationsAreRejectedWithAClearError) {
 
 }  // namespace
 }  // namespace nudge::sim
+
+namespace nudge::sim {
+namespace {
+
+// The embedded default: 100 seeds of procedural objects compile in MuJoCo without a warning,
+// and a few of them build a heap that stays on the table.
+TEST(World, ProceduralObjectSetsCompileFor100SeedsAndSettle) {
+  for (std::uint64_t seed = 1; seed <= 100; ++seed) {
+    SceneConfig c;
+    c.seed = seed;
+    c.count = 6;
+    c.build_layout = false;
+    auto world = World::create(c);
+    EXPECT_EQ(world->warningCount(), 0) << "seed " << seed;
+    EXPECT_EQ(world->objects().size(), 6u);
+  }
+  for (std::uint64_t seed : {1, 2, 3}) {
+    SceneConfig c;
+    c.seed = seed;
+    auto world = World::create(c);
+    int on_table = 0;
+    for (const auto& o : world->objects()) on_table += o.on_table;
+    EXPECT_GE(on_table, 7) << "seed " << seed;
+    EXPECT_EQ(world->warningCount(), 0);
+  }
+}
+
+}  // namespace
+}  // namespace nudge::sim

@@ -69,7 +69,9 @@ bool drawSample(Rng& rng, int n, int k, const KdTree3f* tree, float radius,
                 std::vector<KdNeighbor>& nb, int* out) {
   out[0] = static_cast<int>(rng.index(n));
   if (tree != nullptr) {
-    tree->radius(tree->points()[out[0]], radius, nb, /*sorted=*/true);  // sorted: reproducible
+    // Unsorted: nanoflann visits the (deterministic) tree in a fixed order, so the neighbour
+    // order is reproducible without sorting thousands of neighbours per sample.
+    tree->radius(tree->points()[out[0]], radius, nb, /*sorted=*/false);
     if (static_cast<int>(nb.size()) < k) return false;  // includes the first point itself
   }
   for (int j = 1; j < k; ++j) {

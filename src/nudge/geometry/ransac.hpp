@@ -53,7 +53,7 @@ struct PlaneRansacConfig {
   /// Stop once the probability of having drawn an all-inlier sample of the best model reaches
   /// this (the standard adaptive bound N = log(1 - p) / log(1 - w^3), w = best inlier fraction).
   double confidence = 0.999;
-  /// A plane needs this many inliers to count: 200 points are about a 4 cm square face at 1 m in
+  /// A plane needs this many inliers to count: 200 points are about a 3 cm square face at 1 m in
   /// a full-resolution 640x480 image (use ~50 for pixel_stride 2).
   int min_inliers = 200;
   int num_threads = 0;  ///< 0 = all hardware threads; results do not depend on it

@@ -144,7 +144,7 @@ std::vector<ObjectAsset> proceduralObjectSet(std::uint64_t seed, int count) {
   fs::path root = xdg && *xdg ? fs::path(xdg) : home && *home ? fs::path(home) / ".cache"
                                                               : fs::temp_directory_path();
   const fs::path dir =
-      root / "nudge" / ("procedural-v1-seed" + std::to_string(seed) + "-n" + std::to_string(count));
+      root / "nudge" / ("procedural-v2-seed" + std::to_string(seed) + "-n" + std::to_string(count));
   if (!fs::exists(dir / "complete")) {
     // Generate into a private folder and rename it into place, so that concurrent processes
     // (ctest -j) never see a half-written set; the loser of the race discards its copy.

@@ -681,10 +681,10 @@ ObjectModel makeBowl(Rng& rng) {
   m.layout.side_v1 = v[rim_start];
   m.layout.top_v0 = v[rim_start];
   m.layout.top = rng.uniform() < 0.5 ? TextureLayout::Top::kInner : TextureLayout::Top::kNone;
-  // Collision: a bottom disc, then 16 wedges × 3 wall segments (the top one with the rim).
+  // Collision: a bottom disc, then 12 wedges × 2 wall segments (the top one with the rim).
   m.collision_points.push_back(
       sweptPoints({{rb, 0}, {rb, w}}, angleSamples(0, 2 * M_PI * 31 / 32, 32)));
-  constexpr int kWedges = 16, kSegments = 3;
+  constexpr int kWedges = 12, kSegments = 2;  // 25 pieces: few enough contact rows in a heap
   for (int s = 0; s < kSegments; ++s) {
     std::vector<Vector2d> rz;
     const double pa = phi_max * s / kSegments, pb = phi_max * (s + 1) / kSegments;
@@ -786,7 +786,7 @@ ObjectModel makeMug(Rng& rng) {
     const double a = M_PI * i / 4;
     wall.emplace_back(ro - 0.5 * w + 0.5 * w * std::cos(a), h - 0.5 * w + 0.5 * w * std::sin(a));
   }
-  constexpr int kWedges = 16;
+  constexpr int kWedges = 12;
   for (int k = 0; k < kWedges; ++k) {
     m.collision_points.push_back(
         sweptPoints(wall, angleSamples(2 * M_PI * k / kWedges, 2 * M_PI * (k + 1) / kWedges, 3)));

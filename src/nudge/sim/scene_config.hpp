@@ -25,6 +25,9 @@ struct SceneConfig {
   /// kinematics). Per episode, in a direction drawn from the seed. 0 allowed.
   double calibration_error_m = 0.01;
   double calibration_error_deg = 3.0;
+  /// Drop the objects into the layout and let them settle (off: they stay parked off-table, for
+  /// tests that only check that a set compiles).
+  bool build_layout = true;
   /// Colour and depth sensor noise on (off only for tests that need ideal renders).
   bool sensor_noise = true;
   /// Heap centre distance from the head camera is drawn in this range [m] (issue: 55–80 cm).

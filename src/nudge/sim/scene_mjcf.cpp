@@ -69,7 +69,7 @@ std::string buildSceneMjcf(const MjcfInputs& in) {
   x << R"(<mujoco model="nudge_scene">
   <compiler angle="radian" exactmeshinertia="true" inertiafromgeom="auto"/>
   <option timestep="0.004" gravity="0 0 -9.81" tolerance="1e-6" iterations="50" cone="elliptic" impratio="10"/>
-  <size njmax="8000" nconmax="3000"/>
+  <size njmax="2000" nconmax="400"/>
   <statistic extent="2" center=")" << vec(env.heap_center_W) << R"("/>
   <visual>
     <global offwidth="640" offheight="480" fovy=")" << in.fovy_deg << R"("/>

@@ -460,7 +460,9 @@ std::unique_ptr<World> World::create(const SceneConfig& config) {
   for (size_t k = 0; k < w.assets.size(); ++k) w.setObjectPose(static_cast<int>(k), w.parkingPose(static_cast<int>(k)));
   mj_forward(w.m, w.d);
 
-  if (config.layout == Layout::kHeap) {
+  if (!config.build_layout) {
+    // Objects stay parked.
+  } else if (config.layout == Layout::kHeap) {
     w.buildHeap();
   } else {
     w.buildSpread();
