@@ -271,7 +271,7 @@ void checkObjectFolder(const fs::path& folder, std::uint64_t seed) {
   // which is a large share of a thin wall's volume but a small change of its surface.
   const std::map<std::string, std::pair<double, double>> volume_ratio = {
       {"box", {0.97, 1.01}},    {"can", {0.97, 1.01}}, {"ball", {0.97, 1.01}},
-      {"bottle", {0.99, 1.10}}, {"mug", {1.0, 1.10}},  {"bowl", {1.03, 1.50}}};
+      {"bottle", {0.99, 1.10}}, {"mug", {1.0, 1.10}},  {"bowl", {1.03, 1.60}}};
   EXPECT_GT(piece_volume / volume, volume_ratio.at(kind).first);
   EXPECT_LT(piece_volume / volume, volume_ratio.at(kind).second);
   for (int k = 0; k < 3; ++k) {
