@@ -4,6 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include <filesystem>
+#include <opencv2/core/mat.hpp>
 
 #include "nudge/sim/sim_robot.hpp"
 #include "nudge/sim/world.hpp"
@@ -19,7 +20,12 @@ nudge::sim::SceneConfig heapConfig() {
 }
 
 nudge::sim::World& heapWorld() {
-  static auto world = nudge::sim::World::create(heapConfig());
+  static auto world = [] {
+    auto w = nudge::sim::World::create(heapConfig());
+    cv::Mat color, depth;
+    w->renderIdeal(0, &color, &depth);  // the GL context and textures are made on first use
+    return w;
+  }();
   return *world;
 }
 
@@ -61,6 +67,30 @@ void BM_PhysicsRealTimeFactor(benchmark::State& state) {
       benchmark::Counter(simulated, benchmark::Counter::kIsRate);
 }
 BENCHMARK(BM_PhysicsRealTimeFactor)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+
+// The same with the hand pushing through the heap and back (contacts with hand and objects):
+// one 0.3 s push stroke per iteration.
+void BM_PhysicsRealTimeFactorPushing(benchmark::State& state) {
+  auto world = nudge::sim::World::create(heapConfig());
+  nudge::sim::SimRobot robot(*world);
+  const Eigen::Vector3d c = world->environment().heap_center_W;
+  Eigen::Isometry3d X = world->environment().hand_park_W;
+  X.translation() = c + Eigen::Vector3d(-0.2, 0, 0.25);
+  robot.moveLinear({X, 0.3}, {}, 1.0);
+  X.translation().z() = c.z() + 0.04;
+  robot.moveLinear({X, 0.2}, {}, 1.0);
+  double simulated = 0;
+  int dir = 1;
+  for (auto _ : state) {
+    const double t0 = world->time();
+    X.translation().x() += dir * 0.03;
+    dir = -dir;
+    robot.moveLinear({X, 0.1}, {}, 1.0);
+    simulated += world->time() - t0;
+  }
+  state.counters["real_time_factor"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_PhysicsRealTimeFactorPushing)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 
 }  // namespace
 
