@@ -7,6 +7,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
+#include <unistd.h>
 #include <opencv2/core.hpp>
 
 #include "nudge/core/check.hpp"
@@ -297,6 +299,12 @@ namespace {
 // The embedded default: 100 seeds of procedural objects compile in MuJoCo without a warning,
 // and a few of them build a heap that stays on the table.
 TEST(World, ProceduralObjectSetsCompileFor100SeedsAndSettle) {
+  // 100 sets are ~400 MB of generated meshes: keep them out of the user's cache.
+  const std::filesystem::path cache =
+      std::filesystem::temp_directory_path() / ("nudge-cache-" + std::to_string(::getpid()));
+  const char* old = std::getenv("XDG_CACHE_HOME");
+  const std::string saved = old ? old : "";
+  ::setenv("XDG_CACHE_HOME", cache.c_str(), 1);
   for (std::uint64_t seed = 1; seed <= 100; ++seed) {
     SceneConfig c;
     c.seed = seed;
@@ -314,6 +322,12 @@ TEST(World, ProceduralObjectSetsCompileFor100SeedsAndSettle) {
     for (const auto& o : world->objects()) on_table += o.on_table;
     EXPECT_GE(on_table, 7) << "seed " << seed;
     EXPECT_EQ(world->warningCount(), 0);
+  }
+  std::filesystem::remove_all(cache);
+  if (old) {
+    ::setenv("XDG_CACHE_HOME", saved.c_str(), 1);
+  } else {
+    ::unsetenv("XDG_CACHE_HOME");
   }
 }
 

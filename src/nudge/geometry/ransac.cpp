@@ -202,13 +202,17 @@ std::unique_ptr<KdTree3f> samplingTree(const std::vector<Eigen::Vector3f>& point
   return std::make_unique<KdTree3f>(points);
 }
 
-/// Counts inliers of one model with an early stop: distance(i) gives the residual test.
+/// Counts inliers of one model, in blocks of kAbortStride points (a branch-free inner loop the
+/// compiler can vectorize), stopping early once the model cannot exceed `to_beat`.
 template <typename IsInlier>
 int countInliers(int n, int to_beat, IsInlier&& is_inlier) {
   int count = 0;
-  for (int i = 0; i < n; ++i) {
-    count += is_inlier(i) ? 1 : 0;
-    if ((i % kAbortStride) == kAbortStride - 1 && count + (n - 1 - i) <= to_beat) return count;
+  for (int begin = 0; begin < n; begin += kAbortStride) {
+    const int end = std::min(n, begin + kAbortStride);
+    int block = 0;
+    for (int i = begin; i < end; ++i) block += is_inlier(i) ? 1 : 0;
+    count += block;
+    if (count + (n - end) <= to_beat) return count;
   }
   return count;
 }
@@ -464,6 +468,10 @@ RansacResult<Plane> fitPlaneRansac(const PointCloud& cloud, std::span<const int>
   auto is_inlier = [&](const Eigen::Vector3f& nf, float d, int i) {
     return std::abs(nf.dot(g.points[i]) + d) <= thr && normalAgrees(g.normals, i, nf, cos_tol);
   };
+  auto is_near = [&](const Eigen::Vector3f& nf, float d, int i) {  // without normals
+    const Eigen::Vector3f& p = g.points[i];
+    return std::abs(nf.x() * p.x() + nf.y() * p.y() + nf.z() * p.z() + d) <= thr;
+  };
   auto solve = [&](const int* s) {
     return planeFromPoints(g.points[s[0]].cast<double>(), g.points[s[1]].cast<double>(),
                            g.points[s[2]].cast<double>());
@@ -471,6 +479,7 @@ RansacResult<Plane> fitPlaneRansac(const PointCloud& cloud, std::span<const int>
   auto score = [&](const Plane& pl, int to_beat) {
     const Eigen::Vector3f nf = pl.normal.cast<float>();
     const auto d = static_cast<float>(pl.d);
+    if (g.normals.empty()) return countInliers(n, to_beat, [&](int i) { return is_near(nf, d, i); });
     return countInliers(n, to_beat, [&](int i) { return is_inlier(nf, d, i); });
   };
   EngineConfig ec{3, config.max_iterations, config.confidence, config.num_threads, false};
@@ -706,13 +715,18 @@ RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<cons
       axis = ls->axis;
       on_circle = greatCircleInliers(g.normals, axis, sin_tol);
     }
-    if (static_cast<int>(on_circle.size()) < std::max(3, config.min_inliers)) continue;
+    // A candidate with fewer great-circle inliers than the best circle so far cannot win.
+    if (static_cast<int>(on_circle.size()) < std::max({3, config.min_inliers, best_support + 1})) {
+      continue;
+    }
     const Eigen::Vector3d u = axis.unitOrthogonal();
     const Eigen::Vector3d v = axis.cross(u);
     // Points projected along the axis, with their normals projected likewise (unit 2-D
     // normals; the great-circle test keeps them within normal_angle_tol_deg of the plane).
     std::vector<int> active = on_circle;  // indices into g of the points still in play
-    for (int attempt = 0; attempt < kCircleAttempts && !active.empty(); ++attempt) {
+    for (int attempt = 0; attempt < kCircleAttempts &&
+                          static_cast<int>(active.size()) > std::max(best_support, config.min_inliers - 1);
+         ++attempt) {
       std::vector<Eigen::Vector2d> q, d;
       q.reserve(active.size());
       d.reserve(active.size());
