@@ -333,3 +333,34 @@ TEST(World, ProceduralObjectSetsCompileFor100SeedsAndSettle) {
 
 }  // namespace
 }  // namespace nudge::sim
+
+namespace nudge::sim {
+namespace {
+
+// The head moves at its own pace and then points the optical axis at the commanded point.
+TEST(World, HeadLooksAtACommandedPointAndTheGripperOpensToAWidth) {
+  SceneConfig c = ycbScene(9, 1);
+  c.layout = Layout::kSpread;
+  auto world = World::create(c);
+  SimRobot robot(*world);
+  SimCamera camera(*world);
+  const Eigen::Vector3d target = world->environment().heap_center_W + Eigen::Vector3d(0.1, 0.15, 0);
+  const Eigen::Isometry3d before = camera.capture().X_WC;
+  robot.lookAt(target);
+  robot.wait(0.05);
+  const Eigen::Isometry3d moving = camera.capture().X_WC;
+  EXPECT_FALSE(moving.isApprox(before, 1e-9));  // it has started to move ...
+  robot.wait(2.0);
+  const RgbdFrame f = camera.capture();
+  const auto uv = f.camera.project(f.X_WC.inverse() * target);
+  ASSERT_TRUE(uv.has_value());
+  EXPECT_NEAR(uv->x(), f.camera.cx, 0.5);  // ... and arrived
+  EXPECT_NEAR(uv->y(), f.camera.cy, 0.5);
+  EXPECT_NEAR(robot.setGripper(0.06), 0.06, 0.001);
+  EXPECT_NEAR(robot.sense().gripper_width_m, 0.06, 0.001);
+  EXPECT_NEAR(robot.setGripper(0.0), 0.0, 0.001);
+  EXPECT_NEAR(robot.maxGripperWidth(), 0.10, 1e-12);
+}
+
+}  // namespace
+}  // namespace nudge::sim

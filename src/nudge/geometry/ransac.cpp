@@ -51,6 +51,9 @@ struct EngineConfig {
   double confidence = 0.999;
   int num_threads = 0;
   bool keep_all = false;  ///< keep every sample's model and exact score (no early abort)
+  /// Only samples with more inliers than this count (and scoring stops early below it): a
+  /// caller that already holds a model with this support needs nothing weaker.
+  int min_score = 0;
 };
 
 template <typename Model>
@@ -112,7 +115,7 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
       drawn[b] = drawSample(rng, n, k, tree, sample_radius, nb,
                             &samples[static_cast<std::size_t>(b) * k]);
     }
-    to_beat = cfg.keep_all ? -1 : res.score;
+    to_beat = cfg.keep_all ? -1 : std::max(res.score, cfg.min_score);
   };
   auto work = [&](int t, int threads) {
     for (int b = t; b < batch; b += threads) {
@@ -130,7 +133,7 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
         res.all_models.push_back(models[b]);
         res.all_scores.push_back(scores[b]);
       }
-      if (models[b] && scores[b] > res.score) {
+      if (models[b] && scores[b] > res.score && scores[b] > cfg.min_score) {
         res.found = true;
         res.score = scores[b];
         res.model = *models[b];
@@ -313,18 +316,22 @@ std::string checkRadii(const char* name, double lo, double hi) {
 /// inlier's normal must also lie within acos(cos_tol) of the radial direction.
 RansacResult<Circle2D> circleRansac(std::span<const Eigen::Vector2d> pts,
                                     std::span<const Eigen::Vector2d> dirs, double cos_tol,
-                                    const CircleRansacConfig& cfg, Rng& rng) {
+                                    const CircleRansacConfig& cfg, Rng& rng, int min_support = 0) {
   RansacResult<Circle2D> out;
   const int n = static_cast<int>(pts.size());
   const double thr = cfg.distance_threshold_m;
+  const double cos2_tol = cos_tol * cos_tol;
+  // Squared comparisons (no square root per point): |len - r| <= thr and |n . w| >= cos * len.
   auto is_inlier = [&](const Circle2D& c, int i) {
     const Eigen::Vector2d w = pts[i] - c.center;
-    const double len = w.norm();
-    if (!(std::abs(len - c.radius) <= thr)) return false;
+    const double len2 = w.squaredNorm();
+    const double lo = std::max(0.0, c.radius - thr), hi = c.radius + thr;
+    if (!(len2 >= lo * lo && len2 <= hi * hi)) return false;
     if (dirs.empty() || dirs[i].squaredNorm() < 0.25) return true;
-    return len > 0.0 && std::abs(dirs[i].dot(w)) >= cos_tol * len;
+    const double dw = dirs[i].dot(w);
+    return len2 > 0.0 && dw * dw >= cos2_tol * len2;
   };
-  EngineConfig ec{3, cfg.max_iterations, cfg.confidence, cfg.num_threads, false};
+  EngineConfig ec{3, cfg.max_iterations, cfg.confidence, cfg.num_threads, false, min_support};
   auto solve = [&](const int* s) -> std::optional<Circle2D> {
     auto c = circleFromPoints(pts[s[0]], pts[s[1]], pts[s[2]]);
     if (!c || c->radius < cfg.min_radius_m || c->radius > cfg.max_radius_m) return std::nullopt;
@@ -736,7 +743,8 @@ RansacResult<Cylinder> fitCylinderRansac(const PointCloud& cloud, std::span<cons
         q.emplace_back(p.dot(u), p.dot(v));
         d.emplace_back(Eigen::Vector2d(nrm.dot(u), nrm.dot(v)).normalized());
       }
-      const RansacResult<Circle2D> circle = circleRansac(q, d, cos_tol, cc, rng);
+      // Only a circle with more inliers than the best cylinder so far is of interest.
+      const RansacResult<Circle2D> circle = circleRansac(q, d, cos_tol, cc, rng, best_support);
       if (circle.inliers.empty()) break;
       std::vector<Eigen::Vector2d> on_arc;
       for (const int k : circle.inliers) on_arc.push_back(q[k]);
