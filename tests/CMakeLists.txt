@@ -23,3 +23,6 @@ foreach(source ${nudge_test_sources})
   add_dependencies(${name} nudge)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
+
+add_test(NAME firewall COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
+                               -P ${CMAKE_CURRENT_SOURCE_DIR}/firewall.cmake)

@@ -1,0 +1,18 @@
+# The firewall of docs/architecture.md: nothing below the sim layer may include the simulator,
+# MuJoCo or the evaluation code. Run by ctest as the test "firewall".
+set(layers core geometry hypotheses segmentation recognition shape grasp collision robot)
+set(violations "")
+foreach(layer ${layers})
+  file(GLOB_RECURSE files ${SRC}/nudge/${layer}/*.hpp ${SRC}/nudge/${layer}/*.cpp)
+  foreach(f ${files})
+    file(STRINGS ${f} lines REGEX "#include [<\"](nudge/sim/|nudge/eval/|mujoco/)")
+    if(lines)
+      list(APPEND violations "${f}: ${lines}")
+    endif()
+  endforeach()
+endforeach()
+if(violations)
+  string(REPLACE ";" "\n" msg "${violations}")
+  message(FATAL_ERROR "firewall violated:\n${msg}")
+endif()
+message(STATUS "firewall: perception and robot layers include no simulator, MuJoCo or eval code")
