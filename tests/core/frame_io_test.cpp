@@ -9,6 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "nudge/core/check.hpp"
+#include "nudge/core/files.hpp"
 #include "nudge/core/pose.hpp"
 #include "support/shared_paths.hpp"
 
@@ -102,10 +103,7 @@ TEST(FrameIo, BrokenFilesGiveErrorsNamingTheFileOrField) {
   fs::remove(dir / "depth.png");
   fs::rename(dir / "depth.bak", dir / "depth.png");
   // camera.json: malformed, missing field, bad values, non-rotation X_WC.
-  const std::string good = [&] {
-    std::ifstream in(dir / "camera.json");
-    return std::string(std::istreambuf_iterator<char>(in), {});
-  }();
+  const std::string good = readTextFile(dir / "camera.json");
   std::ofstream(dir / "camera.json") << "{ \"width\": 64, ";
   expectErrorMentioning(dir, "camera.json");
   std::ofstream(dir / "camera.json") << R"({"width": 64, "height": 48, "fx": 50, "fy": 51, "cx": 31.5})";

@@ -106,7 +106,13 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
   std::vector<std::optional<Model>> models(kBatch);
   std::vector<int> scores(kBatch);
   std::vector<KdNeighbor> nb;
-  int needed = cfg.max_iterations;
+  // With a floor min_score, a model beating it has an inlier fraction above (min_score + 1) / n:
+  // once that many samples make finding one likely enough, searching further is pointless.
+  const int floor_needed =
+      cfg.min_score > 0 ? requiredIterations((cfg.min_score + 1.0) / n, k, cfg.confidence,
+                                             cfg.max_iterations)
+                        : cfg.max_iterations;
+  int needed = floor_needed;
   int batch = 0;
   int to_beat = -1;
   auto draw = [&]() {  // sequential: the Rng stream does not depend on the thread count
@@ -141,8 +147,8 @@ EngineResult<Model> runRansac(int n, const EngineConfig& cfg, Rng& rng, const Kd
     }
     res.iterations += batch;
     if (res.found) {
-      needed = requiredIterations(static_cast<double>(res.score) / n, k, cfg.confidence,
-                                  cfg.max_iterations);
+      needed = std::min(floor_needed, requiredIterations(static_cast<double>(res.score) / n, k,
+                                                         cfg.confidence, cfg.max_iterations));
     }
     if (res.iterations >= needed) return false;
     draw();
