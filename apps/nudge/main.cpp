@@ -1,5 +1,7 @@
 // nudge: discover, segment, model and grasp unknown objects by pushing them.
 
+#include <malloc.h>
+
 #include <iostream>
 
 #include "command.hpp"
@@ -17,6 +19,11 @@ std::string oneLine(std::string s) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Per-frame pipelines allocate and free multi-megabyte buffers; glibc would hand each one back
+  // to the kernel and fault its pages in again on the next frame (measured: 58 ms instead of
+  // 16 ms for cloud + normals at 640x480). Keep freed memory in the process instead.
+  mallopt(M_MMAP_THRESHOLD, 256 * 1024 * 1024);
+  mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
   CLI::App app{"nudge: segmentation, shape completion and reactive grasping of unknown objects "
                "by physical interaction (Schiebener's thesis, reproduced in a MuJoCo world)",
                "nudge"};

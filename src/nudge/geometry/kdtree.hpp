@@ -25,13 +25,14 @@ class KdTree3f {
   /// small k in its benchmarks (larger leaves build faster but query slower).
   explicit KdTree3f(std::vector<Eigen::Vector3f> points, int leaf_size = 10);
   ~KdTree3f();
+  /// Movable (a moved-from tree is empty), not copyable.
   KdTree3f(KdTree3f&&) noexcept;
   KdTree3f& operator=(KdTree3f&&) noexcept;
   KdTree3f(const KdTree3f&) = delete;
   KdTree3f& operator=(const KdTree3f&) = delete;
 
-  std::size_t size() const;
-  bool empty() const { return size() == 0; }
+  std::size_t size() const;                   ///< number of indexed points
+  bool empty() const { return size() == 0; }  ///< no points
   /// The indexed points (indices returned by the queries refer to this vector).
   const std::vector<Eigen::Vector3f>& points() const;
 

@@ -33,12 +33,13 @@ struct PointCloud {
   /// The pixel value of a point without a source pixel.
   static Eigen::Vector2i noPixel() { return {-1, -1}; }
 
-  std::size_t size() const { return points_W.size(); }
-  bool empty() const { return points_W.empty(); }
-  bool hasNormals() const { return !normals_W.empty(); }
+  std::size_t size() const { return points_W.size(); }     ///< number of points
+  bool empty() const { return points_W.empty(); }          ///< no points
+  bool hasNormals() const { return !normals_W.empty(); }   ///< normals_W is filled
 
   /// Reserves capacity in every array (normals only if the cloud already has or is to get them).
   void reserve(std::size_t n, bool with_normals = false);
+  /// Removes all points (and normals).
   void clear();
 
   /// Appends a point without a normal. Throws nudge::Error if the cloud has normals (it would

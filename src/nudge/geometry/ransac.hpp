@@ -56,7 +56,11 @@ struct PlaneRansacConfig {
   /// A plane needs this many inliers to count: 200 points are about a 3 cm square face at 1 m in
   /// a full-resolution 640x480 image (use ~50 for pixel_stride 2).
   int min_inliers = 200;
-  int num_threads = 0;  ///< 0 = all hardware threads; results do not depend on it
+  /// Threads scoring each batch of samples; 0 = all hardware threads. Results do not depend on
+  /// it. 1 by default: a batch of 32 samples over 20 000 points takes ~0.2 ms, about what
+  /// waking a team of threads costs on a shared or virtualized machine; use more for clouds of
+  /// 100 000 points and up, or none and parallelize over hypotheses instead.
+  int num_threads = 1;
 
   std::string validate() const;  ///< empty if valid, else the field, value and constraint
 };
@@ -88,7 +92,7 @@ struct SphereRansacConfig {
   int max_iterations = 2000;
   double confidence = 0.999;  ///< as PlaneRansacConfig
   int min_inliers = 200;      ///< as PlaneRansacConfig
-  int num_threads = 0;        ///< 0 = all hardware threads; results do not depend on it
+  int num_threads = 1;        ///< as PlaneRansacConfig
 
   std::string validate() const;  ///< empty if valid, else the field, value and constraint
 };
@@ -108,7 +112,7 @@ struct CircleRansacConfig {
   int max_iterations = 1000;            ///< 70 % outliers need 253 3-point samples at 99.9 %
   double confidence = 0.999;            ///< as PlaneRansacConfig
   int min_inliers = 3;                  ///< the minimal sample
-  int num_threads = 0;                  ///< 0 = all hardware threads
+  int num_threads = 1;                  ///< as PlaneRansacConfig
 
   std::string validate() const;  ///< empty if valid, else the field, value and constraint
 };
@@ -131,7 +135,7 @@ struct GreatCircleRansacConfig {
   int max_iterations = 500;
   double confidence = 0.999;  ///< as PlaneRansacConfig
   int min_inliers = 3;        ///< two normals define the circle; a third must agree
-  int num_threads = 0;        ///< 0 = all hardware threads
+  int num_threads = 1;        ///< as PlaneRansacConfig
 
   std::string validate() const;  ///< empty if valid, else the field, value and constraint
 };
@@ -170,7 +174,7 @@ struct CylinderRansacConfig {
   double min_arc_deg = 90.0;
   double confidence = 0.999;    ///< adaptive stopping of both loops, as PlaneRansacConfig
   int min_inliers = 200;        ///< as PlaneRansacConfig
-  int num_threads = 0;          ///< 0 = all hardware threads; results do not depend on it
+  int num_threads = 1;          ///< as PlaneRansacConfig
 
   std::string validate() const;  ///< empty if valid, else the field, value and constraint
 };
