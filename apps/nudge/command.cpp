@@ -5,9 +5,11 @@
 namespace nudge::cli {
 
 Run registerScene(CLI::App& app);
+Run registerHypotheses(CLI::App& app);
+Run registerEval(CLI::App& app);
 
 const std::vector<Register>& commands() {
-  static const std::vector<Register> all = {registerScene};
+  static const std::vector<Register> all = {registerScene, registerHypotheses, registerEval};
   return all;
 }
 

@@ -22,7 +22,7 @@ int main(int argc, char** argv) {
   // Per-frame pipelines allocate and free multi-megabyte buffers; glibc would hand each one back
   // to the kernel and fault its pages in again on the next frame (measured: 58 ms instead of
   // 16 ms for cloud + normals at 640x480). Keep freed memory in the process instead.
-  mallopt(M_MMAP_THRESHOLD, 256 * 1024 * 1024);
+  mallopt(M_MMAP_THRESHOLD, 32 * 1024 * 1024);  // glibc's upper limit on 64-bit
   mallopt(M_TRIM_THRESHOLD, 512 * 1024 * 1024);
   CLI::App app{"nudge: segmentation, shape completion and reactive grasping of unknown objects "
                "by physical interaction (Schiebener's thesis, reproduced in a MuJoCo world)",

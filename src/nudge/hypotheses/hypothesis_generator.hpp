@@ -34,7 +34,18 @@ struct HypothesisConfig {
   OrganizedNormalConfig normals;  ///< Gaussian image for the cylinders and the RANSAC normal tests
   ColorRegionConfig color;        ///< §3.1.1
   SaliencyConfig saliency;        ///< §3.1.3
-  HeightFilterConfig height;      ///< §3.1.4, also gives the support plane removed before RANSAC
+  /// §3.1.4, also gives the support plane removed before RANSAC. min_plane_fraction is raised
+  /// from 0.15 to 0.22: the filter takes the highest of the large parallel planes as the support
+  /// (a table above the floor), so a large object face parallel to the table (a cracker box lying
+  /// flat near the camera: 15 % and 18 % of the sampled points in simulated heaps 5 and 9 of
+  /// `nudge eval hypotheses`) must not count as large. The supports themselves hold >= 39 % in
+  /// simulated heaps 1-20 and >= 27 % in the 13 real frames (ucn_demo/000005's table, whose
+  /// floor holds more); 0.22 lies between.
+  HeightFilterConfig height = [] {
+    HeightFilterConfig c;
+    c.min_plane_fraction = 0.22;
+    return c;
+  }();
 
   /// Points less than this above the support plane, or outside its context (background, walls,
   /// the floor), are left out of the primitive search [m]: the table must not become a plane
@@ -85,6 +96,18 @@ struct HypothesisConfig {
     ClusterConfig c;
     c.min_size = 60;
     c.tolerance_m = 0.008;
+    c.neighbor_radius_cells = 2;
+    return c;
+  }();
+
+  /// The points of a colour or salient region are reduced to their largest connected component
+  /// (a region can span surfaces at different depths: background seen past an object's edge,
+  /// flying pixels). 1.5 cm links a surface seen at a slant on the stride-2 grid; min_size 1 so
+  /// that every region keeps its main part.
+  ClusterConfig region_clustering = [] {
+    ClusterConfig c;
+    c.min_size = 1;
+    c.tolerance_m = 0.015;
     c.neighbor_radius_cells = 2;
     return c;
   }();
