@@ -3,50 +3,21 @@
 
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
 
+#include "support/cli_runner.hpp"
 #include "support/shared_paths.hpp"
 
 namespace {
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int code = -1;
-  std::string out;  // stdout and stderr together
-};
+using nudge::test::CliRun;
+using nudge::test::errorLines;
+using nudge::test::lastLine;
 
-CliRun nudge(const std::string& args) {
-  const std::string cmd = std::string(NUDGE_CLI) + " " + args + " 2>&1";
-  CliRun r;
-  FILE* p = popen(cmd.c_str(), "r");
-  std::array<char, 4096> buf{};
-  while (fgets(buf.data(), buf.size(), p)) r.out += buf.data();
-  const int status = pclose(p);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
-
-// Lines starting with "error: " (progress lines on stderr may precede the error).
-int errorLines(const std::string& s) {
-  int n = 0;
-  size_t pos = 0;
-  while (pos < s.size()) {
-    if (s.compare(pos, 7, "error: ") == 0) ++n;
-    pos = s.find('\n', pos);
-    if (pos == std::string::npos) break;
-    ++pos;
-  }
-  return n;
-}
-
-std::string lastLine(std::string s) {
-  while (!s.empty() && s.back() == '\n') s.pop_back();
-  return s.substr(s.rfind('\n') == std::string::npos ? 0 : s.rfind('\n') + 1);
-}
+CliRun nudge(const std::string& args) { return nudge::test::runNudge(args); }
 
 TEST(Cli, HelpDescribesEveryOptionWithDefaults) {
   CliRun r = nudge("--help");
