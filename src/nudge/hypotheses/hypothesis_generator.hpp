@@ -54,39 +54,50 @@ struct HypothesisConfig {
   /// (a colour region that leaks onto the table keeps only its part above it).
   double min_point_height_m = 0.012;
 
+  /// §3.1.4 extension: a hypothesis whose mean height above the support is at least this passes
+  /// the pushability filter even when its local height (against its eight neighbour bins) is
+  /// low, as for an object lying against a taller one in a heap (a 3-cm tuna can beside a mug
+  /// has local height < 1 mm). 2.5 cm: the bowls' insides of ucn_demo/000000 (~1 cm), which the
+  /// local comparison is there to reject, stay below, while any object standing on the table
+  /// as high as a lying can exceeds it.
+  double min_clear_height_m = 0.025;
+
   /// §3.1.2 planes: iterative RANSAC planes on the non-support cloud, each split into connected
   /// components. Inlier count and cluster size are for the stride-2 cloud: 60 points are ~2 x 2 cm
   /// at 0.8 m.
   PlaneExtractionConfig planes = [] {
     PlaneExtractionConfig c;
     c.ransac.min_inliers = 60;
-    c.ransac.max_iterations = 500;  // object faces hold >= 5 % of the non-support points
+    // 300 samples: a face holding 20 % of the remaining points is hit by an all-inlier sample
+    // with probability 1 - (1 - 0.2^3)^300 = 91 %; smaller faces less surely (the colour cue
+    // covers them too). Bounds the cost of each of the max_planes searches.
+    c.ransac.max_iterations = 300;
     c.max_planes = 16;
     c.clustering.min_size = 60;
     c.clustering.tolerance_m = 0.008;  // ~3 point spacings; gaps between objects are wider
     c.clustering.neighbor_radius_cells = 2;
     return c;
   }();
-  /// §3.1.2 spheres on the points in no plane, searched up to max_spheres times (inliers removed).
+  /// §3.1.2 spheres on the non-support points, searched up to max_spheres times (inliers removed).
   SphereRansacConfig sphere = [] {
     SphereRansacConfig c;
     c.min_inliers = 80;
     c.min_radius_m = 0.02;
     c.max_radius_m = 0.12;
     c.sample_radius_m = 0.1;  // NAPSAC: small balls among many non-sphere points
-    c.max_iterations = 800;
+    c.max_iterations = 400;   // ~1 ms per 10 samples over 20 000 points; see max_spheres
     return c;
   }();
   int max_spheres = 2;  ///< a heap rarely shows more than two balls or round fruit
-  /// §3.1.2 cylinders on the points in no plane and no sphere, up to max_cylinders times.
+  /// §3.1.2 cylinders on the non-support points not in a sphere, up to max_cylinders times.
   CylinderRansacConfig cylinder = [] {
     CylinderRansacConfig c;
     c.min_inliers = 80;
     c.min_radius_m = 0.015;
     c.max_radius_m = 0.1;
     c.sample_radius_m = 0.08;
-    c.axis_iterations = 300;
-    c.circle_iterations = 300;
+    c.axis_iterations = 200;
+    c.circle_iterations = 200;
     return c;
   }();
   int max_cylinders = 4;  ///< cans, bottles, cups: a heap of 8 objects holds a few
@@ -129,8 +140,12 @@ struct HypothesisConfig {
   /// among hypotheses that add mostly uncovered points (less than novelty_overlap of their points
   /// in already selected ones), then among the rest, so the cap thins out nested and overlapping
   /// regions before it drops anything on an object without a hypothesis yet.
+  /// 60: the cap of the issue; most simulated heaps of 8 objects reach it.
   int max_hypotheses = 60;
-  double novelty_overlap = 0.5;  ///< see max_hypotheses
+  /// See max_hypotheses. 0.3: on simulated heaps 1-20 (`nudge eval hypotheses`) the objects
+  /// found are 139 of 143 with 0.3 and 0.5 at the cap of 60; with a cap of 40, 137 with 0.3, 131
+  /// with 0.7 (a stricter novelty rule spreads the first hypotheses over more objects).
+  double novelty_overlap = 0.3;
 
   /// Threads: the image cues (colour regions) run on one, the geometric ones (cloud, normals,
   /// height map, RANSAC) on another. 0 = all hardware threads (2 are used at most); 1 = serial.
@@ -145,15 +160,15 @@ struct HypothesisConfig {
 
 /// Wall-clock milliseconds of the stages of one generateHypotheses() call.
 struct HypothesisTimings {
-  double cloud_ms = 0.0;    ///< organized cloud + normals
-  double height_ms = 0.0;   ///< height map (§3.1.4) and the support removal
-  double color_ms = 0.0;    ///< colour regions (§3.1.1), concurrent with the geometric stages
-  double planes_ms = 0.0;   ///< §3.1.2 planes
-  double spheres_ms = 0.0;  ///< §3.1.2 spheres
+  double cloud_ms = 0.0;      ///< organized cloud + normals
+  double height_ms = 0.0;     ///< height map (§3.1.4) and the support removal
+  double color_ms = 0.0;      ///< colour regions (§3.1.1), concurrent with the geometric stages
+  double planes_ms = 0.0;     ///< §3.1.2 planes
+  double spheres_ms = 0.0;    ///< §3.1.2 spheres
   double cylinders_ms = 0.0;  ///< §3.1.2 cylinders
-  double salient_ms = 0.0;  ///< §3.1.3
-  double filter_ms = 0.0;   ///< §3.1.4 filter of all candidates, duplicates, selection
-  double total_ms = 0.0;    ///< the whole call
+  double salient_ms = 0.0;    ///< §3.1.3
+  double filter_ms = 0.0;     ///< §3.1.4 filter of all candidates, duplicates, selection
+  double total_ms = 0.0;      ///< the whole call
 };
 
 /// Outcome of generateHypotheses().

@@ -22,7 +22,7 @@ struct ObjectHypothesis {
     kSalient,      ///< a salient region not covered by the other cues (§3.1.3)
   };
 
-  int id = 0;               ///< index in the result, 0..n-1
+  int id = 0;  ///< index in the result, 0..n-1
   Cue cue = Cue::kColorRegion;
   /// The hypothesis's RGB-D points in the world frame W (the camera frame when the frame has no
   /// pose), with colour, normals and the full-resolution pixel each was seen at. Sampled on the
