@@ -23,6 +23,7 @@
 #include "nudge/core/rng.hpp"
 #include "nudge/hypotheses/color_regions.hpp"
 #include "nudge/hypotheses/saliency.hpp"
+#include "support/real_annotations.hpp"
 
 namespace nudge {
 namespace {
@@ -325,14 +326,7 @@ TEST(HeightFilter, RunsOnEveryRealFrame) {
   EXPECT_EQ(frames, 13);
 }
 
-/// A hand-annotated object or background patch of a real frame.
-struct Annotation {
-  const char* name;
-  cv::Rect box;  ///< tight box of the object as seen in the colour image [px]
-  /// False for a concave object whose centre lies lower than its rim: its core is expected to be
-  /// rejected (only a cue region on the rim can pass).
-  bool core_higher = true;
-};
+using test::Annotation;
 
 /// The central 60 % (in width and height) of an object's box: its pixels are on the object.
 std::vector<cv::Point> objectCore(const cv::Rect& r) {
@@ -380,50 +374,20 @@ void checkAnnotatedFrame(const char* sample, const char* name,
   }
 }
 
-// Boxes read off the colour images (viewed at 2x with a 20-px grid).
-TEST(HeightFilter, KeepsObjectsAndRejectsTableOnUcnDemo0) {
-  // Ten objects on a wooden table; behind the table (top right) the floor, 0.75 m lower. The
-  // white bowl is shallow and concave: its visible inside lies below its rim and only ~1 cm above
-  // the table, so for its core §3.1.4's "higher than its surroundings" does not hold (local
-  // height -0.005 m) and only a region on its rim passes. The deeper teal bowl passes whole.
-  checkAnnotatedFrame("ucn_demo", "000000",
-                      {{"mustard bottle", {255, 43, 61, 114}},
-                       {"blue cup", {172, 145, 63, 92}},
-                       {"drill", {310, 92, 112, 128}},
-                       {"cracker box", {415, 152, 173, 178}},
-                       {"white mug", {268, 209, 82, 81}},
-                       {"meat can", {26, 263, 94, 90}},
-                       {"shaker", {152, 230, 45, 67}},
-                       {"teal bowl", {165, 310, 137, 127}},
-                       {"white bowl", {358, 318, 128, 114}, false},
-                       {"soup can", {502, 317, 78, 93}}},
-                      {{"table left", {40, 60, 140, 80}},
-                       {"table front", {300, 440, 200, 40}},
-                       {"table front left", {60, 380, 100, 90}},
-                       {"floor behind the table", {450, 30, 190, 90}}});
+void checkAnnotatedFrame(const test::AnnotatedFrame& f) {
+  checkAnnotatedFrame(f.sample, f.name, f.objects, f.background);
 }
 
+// The white bowl is concave: for its core §3.1.4's "higher than its surroundings" does not hold
+// (local height -0.005 m) and only a region on its rim passes. The deeper teal bowl passes whole.
+TEST(HeightFilter, KeepsObjectsAndRejectsTableOnUcnDemo0) { checkAnnotatedFrame(test::ucnDemo0()); }
+
 TEST(HeightFilter, KeepsObjectsAndRejectsTableAndFloorOnUcnDemo5) {
-  // A coffee table with a bag and two food containers, the carpeted floor ~0.5 m below all round.
-  checkAnnotatedFrame("ucn_demo", "000005",
-                      {{"bag", {70, 55, 128, 73}},
-                       {"red container", {204, 70, 86, 110}},
-                       {"blue container", {342, 140, 208, 125}}},
-                      {{"table right", {400, 270, 120, 50}},
-                       {"table left", {60, 150, 130, 60}},
-                       {"floor bottom left", {0, 380, 70, 100}},
-                       {"floor top right", {480, 20, 160, 70}}});
+  checkAnnotatedFrame(test::ucnDemo5());
 }
 
 TEST(HeightFilter, KeepsObjectsAndRejectsCarpetOnPclMilkCartoon) {
-  // Three bottles/cartons standing on a carpet (the bottle cut off at the bottom edge is nearer
-  // than the Kinect's minimum range and has no depth, so it cannot be judged and is left out).
-  checkAnnotatedFrame(
-      "pcl_milk_cartoon", "000000",
-      {{"detergent bottle", {95, 135, 100, 163}},
-       {"milk carton", {233, 57, 92, 175}},
-       {"bleach bottle", {400, 70, 97, 188}}},
-      {{"carpet middle", {250, 300, 350, 80}}, {"carpet left", {20, 180, 60, 100}}});
+  checkAnnotatedFrame(test::pclMilkCartoon());
 }
 
 }  // namespace

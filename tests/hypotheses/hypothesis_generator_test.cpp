@@ -20,6 +20,7 @@
 #include "nudge/core/rng.hpp"
 #include "nudge/eval/hypotheses_eval.hpp"
 #include "nudge/sim/world.hpp"
+#include "support/real_annotations.hpp"
 #include "support/shared_paths.hpp"
 
 namespace nudge {
@@ -87,10 +88,7 @@ TEST(HypothesisGenerator, FindsNearlyEveryObjectOfSimulatedHeaps) {
 
 // ---- Real frames --------------------------------------------------------------------------------
 
-struct Box {
-  const char* name;
-  cv::Rect box;  ///< tight box in the colour image [px]
-};
+using Box = test::Annotation;
 
 double fractionIn(const ObjectHypothesis& h, const cv::Rect& box) {
   std::size_t n = 0;
@@ -120,34 +118,16 @@ void checkRealFrame(const char* sample, const char* name, const std::vector<Box>
   }
 }
 
-// Boxes read off the colour images (viewed with the file viewer; they agree with the annotations
-// of tests/hypotheses/height_filter_test.cpp).
+// Every annotated object gets a hypothesis, even the concave white bowl (on its rim), and no
+// hypothesis lies mostly on the table, floor or carpet.
 TEST(HypothesisGenerator, FindsTheAnnotatedObjectsOfUcnDemo0) {
-  // Ten objects on a wooden table, the floor and a cart behind it (top).
-  checkRealFrame("ucn_demo", "000000",
-                 {{"mustard bottle", {255, 43, 61, 114}},
-                  {"blue cup", {172, 145, 63, 92}},
-                  {"drill", {310, 92, 112, 128}},
-                  {"cracker box", {415, 152, 173, 178}},
-                  {"white mug", {268, 209, 82, 81}},
-                  {"meat can", {26, 263, 94, 90}},
-                  {"shaker", {152, 230, 45, 67}},
-                  {"teal bowl", {165, 310, 137, 127}},
-                  {"white bowl", {358, 318, 128, 114}},
-                  {"soup can", {502, 317, 78, 93}}},
-                 {{"table left", {40, 60, 140, 80}},
-                  {"table front", {300, 440, 200, 40}},
-                  {"table front left", {60, 380, 100, 90}},
-                  {"floor behind the table", {450, 30, 190, 90}}});
+  const test::AnnotatedFrame f = test::ucnDemo0();
+  checkRealFrame(f.sample, f.name, f.objects, f.background);
 }
 
 TEST(HypothesisGenerator, FindsTheAnnotatedObjectsOfPclMilkCartoon) {
-  // Three bottles/cartons on a carpet; the bottle cut off at the bottom edge has no depth.
-  checkRealFrame("pcl_milk_cartoon", "000000",
-                 {{"detergent bottle", {95, 135, 100, 163}},
-                  {"milk carton", {233, 57, 92, 175}},
-                  {"bleach bottle", {400, 70, 97, 188}}},
-                 {{"carpet middle", {250, 300, 350, 80}}, {"carpet left", {20, 180, 60, 100}}});
+  const test::AnnotatedFrame f = test::pclMilkCartoon();
+  checkRealFrame(f.sample, f.name, f.objects, f.background);
 }
 
 TEST(HypothesisGenerator, IsReproducibleWhateverTheThreadCount) {
