@@ -3,7 +3,6 @@
 #include <GL/osmesa.h>
 #include <mujoco/mujoco.h>
 
-#include <mutex>
 #include <opencv2/core.hpp>
 #include <vector>
 

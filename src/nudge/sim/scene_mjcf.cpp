@@ -7,6 +7,21 @@ namespace nudge::sim {
 
 namespace {
 
+// A file path as an XML attribute value (paths may hold &, <, > or quotes).
+std::string attr(const std::filesystem::path& p) {
+  std::string out;
+  for (char c : p.string()) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
 std::string vec(const Eigen::Vector3d& v) {
   std::ostringstream os;
   os.precision(9);
@@ -79,22 +94,22 @@ std::string buildSceneMjcf(const MjcfInputs& in) {
   </visual>
   <asset>
     <texture name="sky" type="skybox" builtin="gradient" rgb1="0.75 0.78 0.82" rgb2="0.35 0.36 0.4" width="256" height="256"/>
-    <texture name="table_tex" type="2d" file=")" << in.table_texture.string() << R"("/>
+    <texture name="table_tex" type="2d" file=")" << attr(in.table_texture) << R"("/>
     <material name="table_mat" texture="table_tex" texrepeat="1 1" texuniform="true" specular="0.1" shininess="0.1"/>
-    <texture name="wall_tex" type="2d" file=")" << in.wall_texture.string() << R"("/>
+    <texture name="wall_tex" type="2d" file=")" << attr(in.wall_texture) << R"("/>
     <material name="wall_mat" texture="wall_tex" texrepeat="1 1" specular="0" shininess="0"/>
-    <texture name="floor_tex" type="2d" file=")" << in.floor_texture.string() << R"("/>
+    <texture name="floor_tex" type="2d" file=")" << attr(in.floor_texture) << R"("/>
     <material name="floor_mat" texture="floor_tex" texrepeat="3 3" texuniform="true" specular="0.05"/>
 )";
   for (size_t k = 0; k < in.objects.size(); ++k) {
     const ObjectAsset& o = in.objects[k];
     const std::string n = "o" + std::to_string(k);
-    x << "    <mesh name=\"" << n << "_vis\" file=\"" << o.visual.string() << "\"/>\n"
-      << "    <texture name=\"" << n << "_tex\" type=\"2d\" file=\"" << o.texture.string() << "\"/>\n"
+    x << "    <mesh name=\"" << n << "_vis\" file=\"" << attr(o.visual) << "\"/>\n"
+      << "    <texture name=\"" << n << "_tex\" type=\"2d\" file=\"" << attr(o.texture) << "\"/>\n"
       << "    <material name=\"" << n << "_mat\" texture=\"" << n
       << "_tex\" specular=\"0.25\" shininess=\"0.3\"/>\n";
     for (size_t c = 0; c < o.collision.size(); ++c)
-      x << "    <mesh name=\"" << n << "_c" << c << "\" file=\"" << o.collision[c].string() << "\"/>\n";
+      x << "    <mesh name=\"" << n << "_c" << c << "\" file=\"" << attr(o.collision[c]) << "\"/>\n";
   }
   x << "  </asset>\n  <worldbody>\n";
 

@@ -138,7 +138,8 @@ robot::MoveResult SimRobot::park() {
   up.X_WG_target = now;
   up.X_WG_target.translation().z() = std::max(now.translation().z(), park_pose.translation().z());
   up.speed_m_per_s = 0.25;
-  robot::MoveResult r = moveLinear(up, {}, 1.0);
+  // Even if the way up is blocked (kContact), the hand goes on across, above what it touched.
+  moveLinear(up, {}, 1.0);
   robot::LinearMove across;
   across.X_WG_target = park_pose;
   across.speed_m_per_s = 0.3;

@@ -5,17 +5,13 @@
 
 #include <algorithm>
 #include <atomic>
-#include <cstdio>
-#include <cstdlib>
 #include <cmath>
 #include <fstream>
 #include <functional>
 #include <mutex>
 #include <numeric>
 #include <opencv2/core.hpp>
-#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <sstream>
 
 #include "nudge/core/check.hpp"
 #include "nudge/core/image_io.hpp"
@@ -488,14 +484,6 @@ void World::Impl::dropUntilSettled(int k, const std::function<Eigen::Isometry3d(
     ++settle.drops;
     if (attempt > 0) ++settle.redrops;
     const bool still = waitSettled(4.0, dropped);
-    if (std::getenv("NUDGE_DEBUG_DROPS")) {
-      double w = 0;
-      const double v = objectSpeed(k, &w);
-      std::fprintf(stderr, "drop %s attempt %d: still=%d on_table=%d v=%.4f w=%.3f pos=%.3f %.3f %.3f\n",
-                   assets[k].id.c_str(), attempt, still, onTable(k), v, w,
-                   objectPose(k).translation().x(), objectPose(k).translation().y(),
-                   objectPose(k).translation().z());
-    }
     if (still && onTable(k)) {
       on_table[k] = true;
       return;
