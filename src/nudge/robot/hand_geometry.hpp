@@ -32,8 +32,6 @@ struct HandGeometry {
     const double s = jaw == 0 ? -1.0 : 1.0;
     return {0.0, s * (0.5 * width_m + fingertip_half_m.y()), fingertip_center_z_m};
   }
-  /// Half the extent of the whole hand along the push direction (x of G), for push offsets.
-  double halfSizeM() const { return palm_half_m.y() + 0.01; }
 };
 
 }  // namespace nudge::robot
