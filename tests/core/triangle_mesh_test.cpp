@@ -442,7 +442,7 @@ TEST_F(TriangleMeshTest, PlyWithoutOptionalAttributes) {
 
 TEST(TriangleMesh, ReadsTheYcbMugAsAClosedOutwardMesh) {
   const fs::path mug = test::ycbDir() / "025_mug";
-  if (!fs::exists(mug / "visual.obj")) GTEST_SKIP() << "no YCB assets at " << mug;
+  ASSERT_TRUE(fs::exists(mug / "visual.obj")) << "no YCB assets at " << mug;
   const TriangleMesh vis = readObj(mug / "visual.obj");
   EXPECT_EQ(vis.faces.size(), 16384u);
   EXPECT_TRUE(isClosed(vis));
