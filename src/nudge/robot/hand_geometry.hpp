@@ -23,7 +23,7 @@ struct HandGeometry {
   /// Red spherical wrist marker: centre in G and radius.
   Eigen::Vector3d marker_p_G{0.0, 0.0, -0.215};
   double marker_radius_m = 0.018;
-  /// Wrist/forearm stub (visual only) from the palm back along -z.
+  /// Short wrist/forearm segment (visual only) from the palm back along -z.
   double forearm_radius_m = 0.028;
   double forearm_length_m = 0.30;
 

@@ -20,7 +20,7 @@ struct GlContext {
   GlContext() {
     ctx = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, nullptr);
     NUDGE_CHECK(ctx != nullptr, "OSMesa: cannot create an offscreen GL context");
-    // The window-system buffer is only a placeholder; MuJoCo renders into its own framebuffer.
+    // A 64x64 window-system buffer suffices: MuJoCo renders into its own offscreen framebuffer.
     buffer.resize(64 * 64 * 4);
     NUDGE_CHECK(OSMesaMakeCurrent(ctx, buffer.data(), GL_UNSIGNED_BYTE, 64, 64),
                 "OSMesa: cannot make the GL context current");
