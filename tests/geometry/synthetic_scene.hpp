@@ -17,10 +17,11 @@ namespace nudge::testing {
 
 /// An analytic shape in the world frame W.
 struct Shape {
-  enum class Kind { kPlane, kSphere, kBox } kind = Kind::kPlane;
-  Eigen::Vector3d a = Eigen::Vector3d::Zero();  ///< plane normal / sphere centre / box min corner
-  Eigen::Vector3d b = Eigen::Vector3d::Zero();  ///< box max corner
-  double s = 0.0;                               ///< plane offset d (n.x + d = 0) / sphere radius
+  enum class Kind { kPlane, kSphere, kBox, kCylinder } kind = Kind::kPlane;
+  /// plane normal / sphere centre / box min corner / cylinder bottom centre
+  Eigen::Vector3d a = Eigen::Vector3d::Zero();
+  Eigen::Vector3d b = Eigen::Vector3d::Zero();  ///< box max corner / cylinder top centre
+  double s = 0.0;  ///< plane offset d (n.x + d = 0) / sphere radius / cylinder radius
 
   static Shape plane(const Eigen::Vector3d& n, double d) {
     return {Kind::kPlane, n.normalized(), Eigen::Vector3d::Zero(), d};
@@ -29,6 +30,10 @@ struct Shape {
     return {Kind::kSphere, c, Eigen::Vector3d::Zero(), r};
   }
   static Shape box(const Eigen::Vector3d& lo, const Eigen::Vector3d& hi) { return {Kind::kBox, lo, hi, 0.0}; }
+  /// A solid vertical (z-axis) cylinder standing at `bottom` with radius r and height h.
+  static Shape cylinder(const Eigen::Vector3d& bottom, double r, double h) {
+    return {Kind::kCylinder, bottom, bottom + Eigen::Vector3d(0, 0, h), r};
+  }
 
   /// Ray parameter t > 0 of the first hit of o + t d, or +inf; writes the outward normal.
   double intersect(const Eigen::Vector3d& o, const Eigen::Vector3d& d, Eigen::Vector3d& n) const {
@@ -77,6 +82,34 @@ struct Shape {
         n = Eigen::Vector3d::Zero();
         n[axis] = sign;
         return t0;
+      }
+      case Kind::kCylinder: {
+        double best = kInf;
+        // Side: |(o + t d - a)_xy| = s, within the height.
+        const Eigen::Vector2d oc = (o - a).head<2>(), dd = d.head<2>();
+        const double A = dd.squaredNorm(), B = oc.dot(dd), C = oc.squaredNorm() - s * s;
+        const double disc = B * B - A * C;
+        if (A > 1e-15 && disc >= 0) {
+          for (double t : {(-B - std::sqrt(disc)) / A, (-B + std::sqrt(disc)) / A}) {
+            const double z = o.z() + t * d.z();
+            if (t > 0 && t < best && z >= a.z() && z <= b.z()) {
+              best = t;
+              const Eigen::Vector2d r = oc + t * dd;
+              n = Eigen::Vector3d(r.x(), r.y(), 0.0).normalized();
+            }
+          }
+        }
+        // Caps.
+        if (std::abs(d.z()) > 1e-15) {
+          for (double zc : {a.z(), b.z()}) {
+            const double t = (zc - o.z()) / d.z();
+            if (t > 0 && t < best && (oc + t * dd).squaredNorm() <= s * s) {
+              best = t;
+              n = Eigen::Vector3d(0, 0, zc == b.z() ? 1.0 : -1.0);
+            }
+          }
+        }
+        return best;
       }
     }
     return kInf;

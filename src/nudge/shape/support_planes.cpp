@@ -1,0 +1,154 @@
+#include "nudge/shape/support_planes.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+
+#include "nudge/core/check.hpp"
+#include "nudge/core/rng.hpp"
+#include "nudge/geometry/kdtree.hpp"
+#include "nudge/geometry/ransac.hpp"
+
+namespace nudge {
+
+std::string SupportPlaneConfig::validate() const {
+  std::ostringstream e;
+  auto positive = [&](const char* name, double v) {
+    if (!(v > 0.0) || !std::isfinite(v)) e << name << " = " << v << " must be positive; ";
+  };
+  auto non_negative = [&](const char* name, double v) {
+    if (!(v >= 0.0) || !std::isfinite(v)) e << name << " = " << v << " must be >= 0; ";
+  };
+  positive("neighborhood_radii", neighborhood_radii);
+  non_negative("object_exclusion_m", object_exclusion_m);
+  if (max_neighborhood_points < 10)
+    e << "max_neighborhood_points = " << max_neighborhood_points << " must be >= 10; ";
+  positive("distance_threshold_m", distance_threshold_m);
+  if (max_iterations < 1) e << "max_iterations = " << max_iterations << " must be >= 1; ";
+  if (!(min_plane_fraction >= 0.0 && min_plane_fraction < 1.0))
+    e << "min_plane_fraction = " << min_plane_fraction << " must be in [0, 1); ";
+  if (min_plane_points < 3) e << "min_plane_points = " << min_plane_points << " must be >= 3; ";
+  if (max_planes < 1) e << "max_planes = " << max_planes << " must be >= 1; ";
+  if (!(max_tilt_deg > 0.0 && max_tilt_deg <= 90.0))
+    e << "max_tilt_deg = " << max_tilt_deg << " must be in (0, 90]; ";
+  non_negative("tilt_weight_per_rad", tilt_weight_per_rad);
+  non_negative("below_weight", below_weight);
+  non_negative("gap_weight_per_m", gap_weight_per_m);
+  non_negative("below_tolerance_m", below_tolerance_m);
+  if (!(gap_quantile >= 0.0 && gap_quantile < 1.0))
+    e << "gap_quantile = " << gap_quantile << " must be in [0, 1); ";
+  if (max_kept < 1) e << "max_kept = " << max_kept << " must be >= 1; ";
+  std::string s = e.str();
+  if (!s.empty()) s.resize(s.size() - 2);
+  return s;
+}
+
+SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_W,
+                                     const std::vector<Eigen::Vector3f>& scene_W,
+                                     const Eigen::Vector3d& gravity_W,
+                                     const SupportPlaneConfig& config) {
+  const std::string error = config.validate();
+  NUDGE_CHECK(error.empty(), "SupportPlaneConfig: ", error);
+  NUDGE_CHECK(!object_W.empty(), "findSupportPlanes: the object has no points");
+  NUDGE_CHECK(gravity_W.allFinite() && gravity_W.norm() > 1e-9,
+              "findSupportPlanes: gravity must be a finite non-zero vector");
+  const Eigen::Vector3d up = -gravity_W.normalized();
+
+  SupportPlaneResult result;
+  // Object centre and radius r_obj. The largest distance from the centroid stands in for half
+  // the largest diameter: equal for symmetric shapes, and at most the diameter for any shape.
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (const auto& p : object_W) center += p.cast<double>();
+  center /= static_cast<double>(object_W.size());
+  double radius = 0.0;
+  for (const auto& p : object_W) radius = std::max(radius, (p.cast<double>() - center).norm());
+  result.object_center_W = center;
+  result.object_radius_m = radius;
+
+  // Neighbourhood: scene within neighborhood_radii * r_obj, without the object's own points.
+  const double reach = config.neighborhood_radii * std::max(radius, 0.01);
+  const KdTree3f object_tree(object_W);
+  std::vector<Eigen::Vector3f> near;
+  for (const auto& q : scene_W) {
+    if (!q.allFinite()) continue;
+    if ((q.cast<double>() - center).norm() > reach) continue;
+    if (config.object_exclusion_m > 0.0 &&
+        object_tree.nearest(q).sq_dist < config.object_exclusion_m * config.object_exclusion_m)
+      continue;
+    near.push_back(q);
+  }
+  result.neighborhood_points = static_cast<int>(near.size());
+  if (near.size() > static_cast<std::size_t>(config.max_neighborhood_points)) {
+    // Deterministic thinning: every k-th point keeps the spatial spread of the scan order.
+    const double step = static_cast<double>(near.size()) / config.max_neighborhood_points;
+    std::vector<Eigen::Vector3f> thinned;
+    thinned.reserve(static_cast<std::size_t>(config.max_neighborhood_points));
+    for (int i = 0; i < config.max_neighborhood_points; ++i)
+      thinned.push_back(near[static_cast<std::size_t>(i * step)]);
+    near.swap(thinned);
+  }
+  const int min_inliers = std::max(
+      config.min_plane_points,
+      static_cast<int>(std::ceil(config.min_plane_fraction * static_cast<double>(near.size()))));
+  if (static_cast<int>(near.size()) < min_inliers) {
+    result.message = "the neighbourhood holds " + std::to_string(near.size()) +
+                     " scene points, fewer than a plane needs (" + std::to_string(min_inliers) +
+                     ")";
+    return result;
+  }
+
+  // Iterative RANSAC (§4.1.1): the plane with most support, removed, repeated.
+  PlaneExtractionConfig extraction;
+  extraction.ransac.distance_threshold_m = config.distance_threshold_m;
+  extraction.ransac.normal_angle_tol_deg = 0.0;  // the neighbourhood carries no normals
+  extraction.ransac.max_iterations = config.max_iterations;
+  extraction.ransac.min_inliers = min_inliers;
+  extraction.max_planes = config.max_planes;
+  extraction.split_clusters = false;
+  Rng rng(config.seed);
+  const PlaneExtractionResult planes =
+      extractPlanes(PointCloud::fromPoints(std::move(near)), extraction, rng);
+  result.planes_found = static_cast<int>(planes.planes.size());
+
+  // Rating (§4.1.1): tilt to gravity, share of object points below, and (ours) the gap.
+  const double cos_max_tilt = std::cos(config.max_tilt_deg * M_PI / 180.0);
+  std::vector<double> heights(object_W.size());
+  for (const ExtractedPlane& extracted : planes.planes) {
+    SupportPlane s;
+    s.plane = extracted.plane;
+    if (s.plane.normal.dot(up) < 0.0) {
+      s.plane.normal = -s.plane.normal;
+      s.plane.d = -s.plane.d;
+    }
+    const double cos_tilt = std::clamp(s.plane.normal.dot(up), -1.0, 1.0);
+    if (cos_tilt < cos_max_tilt) continue;
+    s.num_inliers = static_cast<int>(extracted.inliers.size());
+    s.tilt_deg = std::acos(cos_tilt) * 180.0 / M_PI;
+    int below = 0;
+    for (std::size_t i = 0; i < object_W.size(); ++i) {
+      heights[i] = s.plane.signedDistance(object_W[i].cast<double>());
+      if (heights[i] < -config.below_tolerance_m) ++below;
+    }
+    s.below_fraction = static_cast<double>(below) / static_cast<double>(object_W.size());
+    auto nth = heights.begin() + static_cast<std::ptrdiff_t>(
+                                     config.gap_quantile * static_cast<double>(heights.size() - 1));
+    std::nth_element(heights.begin(), nth, heights.end());
+    s.gap_m = std::max(0.0, *nth);
+    s.rating = config.tilt_weight_per_rad * s.tilt_deg * M_PI / 180.0 +
+               config.below_weight * s.below_fraction + config.gap_weight_per_m * s.gap_m;
+    result.planes.push_back(s);
+  }
+  std::stable_sort(result.planes.begin(), result.planes.end(),
+                   [](const SupportPlane& a, const SupportPlane& b) { return a.rating < b.rating; });
+  if (static_cast<int>(result.planes.size()) > config.max_kept)
+    result.planes.resize(static_cast<std::size_t>(config.max_kept));
+  if (result.planes.empty())
+    result.message = planes.planes.empty()
+                         ? "no plane with " + std::to_string(min_inliers) +
+                               " inliers in the object's neighbourhood"
+                         : "no plane within " + std::to_string(config.max_tilt_deg) +
+                               " deg of horizontal in the object's neighbourhood";
+  return result;
+}
+
+}  // namespace nudge

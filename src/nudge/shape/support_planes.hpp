@@ -1,0 +1,92 @@
+#pragma once
+// Hypotheses for the surface an object stands on (thesis §4.1.1). The scene around the object
+// (within 3 r_obj of its centre, the object itself removed) is searched for planes by iterative
+// RANSAC; each plane is rated by its angle to gravity and by the share of object points below it,
+// and the best ones are kept for the symmetry search (§4.1.2).
+//
+// Beyond the thesis (each a field of SupportPlaneConfig, 0 turns it off):
+// - A gap term: the height of the object's lowest points above the plane. Without it the floor,
+//   or the table seen past a neighbour in a heap, rates as well as the table the object stands
+//   on: both are horizontal and have no object point below them.
+// - Planes tilted more than max_tilt_deg from horizontal are not support candidates at all (a
+//   box's side face is a plane of the neighbourhood too).
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "nudge/geometry/point_cloud.hpp"
+#include "nudge/geometry/primitives.hpp"
+
+namespace nudge {
+
+/// Options of findSupportPlanes().
+struct SupportPlaneConfig {
+  /// The neighbourhood is the scene within this many object radii of the object centre
+  /// (§4.1.1: 3 r_obj, r_obj = half the object's largest diameter).
+  double neighborhood_radii = 3.0;
+  /// Scene points closer than this to an object point are the object itself and removed [m]:
+  /// twice the ~4 mm point spacing of a stride-2 cloud at 70 cm.
+  double object_exclusion_m = 0.008;
+  /// The neighbourhood is thinned to at most this many points (deterministic stride) before the
+  /// RANSAC: a plane of the table needs a few hundred points, not 20 000.
+  int max_neighborhood_points = 6000;
+  /// RANSAC inlier band [m]: 2.5 sigma of Kinect-class depth noise at 70 cm.
+  double distance_threshold_m = 0.006;
+  /// RANSAC samples per plane (the adaptive bound stops earlier for dominant planes).
+  int max_iterations = 500;
+  /// A plane needs at least this share of the (thinned) neighbourhood, and at least
+  /// min_plane_points, to count (§4.1.1 "until no more planes with a minimal number of inliers").
+  double min_plane_fraction = 0.04;
+  int min_plane_points = 60;
+  /// Planes searched at most (the iteration stops earlier when no plane has enough inliers).
+  int max_planes = 12;
+  /// Planes whose normal is further than this from the vertical are no support [deg].
+  double max_tilt_deg = 35.0;
+  /// Rating weights (lower rating = better): per radian of tilt, per unit share of object points
+  /// below the plane (§4.1.1), and per metre of gap between plane and object bottom (ours). A
+  /// 10 deg tilt (0.17), 10 % of the points below (0.2) and a 4 cm gap (0.2) weigh about alike.
+  double tilt_weight_per_rad = 1.0;
+  double below_weight = 2.0;
+  double gap_weight_per_m = 5.0;
+  /// An object point counts as below a plane when more than this under it [m] (depth noise).
+  double below_tolerance_m = 0.006;
+  /// The gap is measured from this quantile of the object points' heights above the plane (the
+  /// lowest few per cent are noise or segmentation spill onto the table).
+  double gap_quantile = 0.03;
+  /// The best this many planes are kept (§4.1.1: 10).
+  int max_kept = 10;
+  std::uint64_t seed = 1;  ///< RANSAC's generator; the same seed gives the same planes
+  /// Empty if valid, otherwise a message naming field, value and constraint.
+  std::string validate() const;
+};
+
+/// One support plane hypothesis.
+struct SupportPlane {
+  Plane plane;                ///< unit normal pointing up (against gravity), offset d
+  int num_inliers = 0;        ///< RANSAC inliers in the (thinned) neighbourhood
+  double tilt_deg = 0.0;      ///< angle between the normal and the vertical
+  double below_fraction = 0;  ///< share of object points more than below_tolerance_m under it
+  double gap_m = 0.0;         ///< height of the object's gap_quantile point above the plane
+  double rating = 0.0;        ///< weighted sum of the above; lower is better
+};
+
+/// Outcome of findSupportPlanes().
+struct SupportPlaneResult {
+  std::vector<SupportPlane> planes;  ///< best first, at most max_kept
+  int neighborhood_points = 0;       ///< scene points within the neighbourhood, object removed
+  int planes_found = 0;              ///< planes the RANSAC found before the tilt filter
+  double object_radius_m = 0.0;      ///< r_obj
+  Eigen::Vector3d object_center_W = Eigen::Vector3d::Zero();
+  std::string message;               ///< why no plane was kept; empty if some were
+};
+
+/// Support plane hypotheses for the object `object_W` in the scene `scene_W` (both in the same
+/// frame; the scene may contain the object, its points are removed). `gravity_W` points down.
+/// Throws nudge::Error for an invalid config, an empty object or a zero gravity vector.
+SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_W,
+                                     const std::vector<Eigen::Vector3f>& scene_W,
+                                     const Eigen::Vector3d& gravity_W,
+                                     const SupportPlaneConfig& config = {});
+
+}  // namespace nudge
