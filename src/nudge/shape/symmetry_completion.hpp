@@ -131,6 +131,14 @@ struct SymmetryCompletionConfig {
   double bottom_band_factor = 3.0;
   /// Remove bottom points a view would have seen (§4.2.2).
   bool remove_visible_bottom = true;
+  /// Stray points are removed first: the object's points are split into connected components
+  /// (links shorter than outlier_link_m) and components smaller than outlier_min_fraction of the
+  /// largest are dropped. Depth pixels on an object's outline mix object and background depth
+  /// (flying pixels) and a mask that includes them puts points far behind the object, which would
+  /// stretch the bottom's hull and the sides. 1 cm links keep a surface seen at a slant together;
+  /// 5 % keeps an object split in two by an occluder.
+  double outlier_link_m = 0.01;
+  double outlier_min_fraction = 0.05;
   /// Fused views are thinned on a voxel grid of this size [m] (one point per cell), so that an
   /// area seen twice does not count twice in the rating; single views are used as they are.
   double fusion_voxel_m = 0.003;
@@ -186,6 +194,7 @@ struct CompletionResult {
   int num_candidates = 0;      ///< symmetry planes rated
   double mean_spacing_m = 0.0;  ///< d, mean nearest-neighbour distance of the original points
   int num_original = 0, num_mirrored = 0, num_side = 0, num_bottom = 0;
+  int num_outliers = 0;  ///< input points dropped as stray (outlier_link_m)
   CompletionTimings ms;
   /// The result as a point cloud coloured by category (Figure 4.3), for PLY output.
   PointCloud categoryCloud() const;
