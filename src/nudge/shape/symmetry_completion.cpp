@@ -590,6 +590,32 @@ CompletionResult completeShape(const CompletionInput& input,
     }
   }
 
+  // 4b. (Ours) The object stands on the support, so the unseen gap between its lowest points and
+  // the support is closed by vertical lines every d below them, where no view saw free space.
+  if (config.add_sides && config.max_support_gap_m > 0.0 && !result.points_R.empty()) {
+    const float band = static_cast<float>(config.bottom_band_factor) * d;
+    std::vector<float> heights;
+    heights.reserve(result.points_R.size());
+    for (const auto& p : result.points_R) heights.push_back(height(p));
+    std::vector<float> sorted = heights;
+    const auto q = sorted.begin() + static_cast<std::ptrdiff_t>(0.01 * (sorted.size() - 1));
+    std::nth_element(sorted.begin(), q, sorted.end());
+    const float lowest = std::max(0.0f, *q);
+    if (lowest > band && lowest <= static_cast<float>(config.max_support_gap_m)) {
+      const Eigen::Vector3f down = -support_n;
+      const std::size_t n_before = result.points_R.size();
+      for (std::size_t i = 0; i < n_before; ++i) {
+        if (heights[i] > lowest + band || heights[i] < 0.0f) continue;
+        const Eigen::Vector3f top = result.points_R[i];
+        const Rgb8 color = result.colors[i];
+        for (float t = d; t < heights[i] - 0.5f * d; t += d) {
+          const Eigen::Vector3f p = top + t * down;
+          if (keep(p)) add(p, PointCategory::kSide, color);
+        }
+      }
+    }
+  }
+
   // 5. Bottom (§4.2.2): the hull of the low points on the support plane, filled on a d grid.
   if (config.add_bottom) {
     const Eigen::Vector3d up = support.normal;

@@ -28,6 +28,8 @@
 // - Several views (§6.2.3 asks for it; e.g. the views of the pushes, with the object's motion
 //   between them): their points are fused in one frame and a mirrored point contradicting any of
 //   them counts as contradicting.
+// - The gap between the lowest completed points and the support, unseen from above, is closed by
+//   vertical lines where no view contradicts them (max_support_gap_m), before the bottom is added.
 // - Mirrored and side points that contradict a view, and mirrored points below the support plane,
 //   are dropped from the result: they lie in space the camera saw to be free.
 // - The rating uses a subsample of the points (max_rating_points): it decides a plane, the
@@ -129,6 +131,14 @@ struct SymmetryCompletionConfig {
   double side_slice_factor = 2.0;
   double side_edge_factor = 1.0;
   double bottom_band_factor = 3.0;
+  /// (Ours) When the completed shape's lowest points (1 % quantile) stay more than
+  /// bottom_band_factor d above the support but at most this far [m], the gap is closed by vertical
+  /// lines every d down from the lowest band, keeping only points no view contradicts; 0 = off
+  /// (thesis). The object stands on the support, and a camera above it cannot see the last
+  /// centimetres above the table behind a box's front edge or under a ball's bulge: without this,
+  /// 6 of 20 YCB objects got no bottom at all. 4 cm: the lowest part of an object seen from 40-50 deg
+  /// above; beyond, the object more likely rests on something not found as a support plane.
+  double max_support_gap_m = 0.04;
   /// Remove bottom points a view would have seen (§4.2.2).
   bool remove_visible_bottom = true;
   /// Stray points are removed first: the object's points are split into connected components
