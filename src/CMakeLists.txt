@@ -20,10 +20,31 @@ nudge_layer(geometry DIRS geometry
   PUBLIC_DEPS nudge::core
   PRIVATE_DEPS nanoflann::nanoflann opencv_imgproc Threads::Threads)
 
+# PCL 1.13 only where it is the reference (docs/architecture.md): the LCCP baseline
+# (eval/lccp_baseline.cpp, thesis §6.1.2) and the surface meshing of completed objects
+# (shape/surface_mesh.cpp, thesis §4.3: greedy projection triangulation, Marton et al. 2009, and
+# Poisson reconstruction to compare). Each is linked privately to its layer, so that PCL's include
+# directories reach no other target. COMPONENTS segmentation and surface pull in PCL's own
+# dependencies (common, octree, search, kdtree, features, ...) by themselves. The features
+# component depends on the header-only 2d component, and surface has its VTK-based smoothing
+# classes; the optional VTK dependency would make PCLConfig search all of VTK 9, Qt and X11 (60
+# lines of output, ~4 s of configure time) for nothing that LCCP, greedy projection or Poisson
+# uses. VTK is therefore not searched here, and PCL's chatter (status lines and its
+# "** WARNING ** ... related to vtk will be disabled" notices) is kept below the WARNING level;
+# real warnings and errors still show. PCL then adds -DDISABLE_VTK, which no PCL 1.13 header reads.
+set(CMAKE_DISABLE_FIND_PACKAGE_VTK ON)
+set(_nudge_log_level "${CMAKE_MESSAGE_LOG_LEVEL}")
+set(CMAKE_MESSAGE_LOG_LEVEL WARNING)
+find_package(PCL 1.13 REQUIRED COMPONENTS common segmentation surface)
+set(CMAKE_MESSAGE_LOG_LEVEL "${_nudge_log_level}")
+unset(CMAKE_DISABLE_FIND_PACKAGE_VTK)
+message(STATUS "nudge: PCL ${PCL_VERSION} (segmentation, surface) for the LCCP baseline and "
+               "surface meshing")
+
 nudge_layer(perception DIRS hypotheses segmentation recognition shape grasp collision
   PUBLIC_DEPS nudge::geometry
   PRIVATE_DEPS opencv_imgproc opencv_features2d opencv_video nanoflann::nanoflann
-               nlohmann_json::nlohmann_json Threads::Threads)
+               nlohmann_json::nlohmann_json Threads::Threads pcl_surface)
 
 nudge_layer(robot DIRS robot
   PUBLIC_DEPS nudge::perception
@@ -33,22 +54,6 @@ nudge_layer(sim DIRS sim
   PUBLIC_DEPS nudge::robot
   PRIVATE_DEPS mujoco::mujoco PkgConfig::OSMESA opencv_imgproc opencv_imgcodecs opencv_calib3d
                nlohmann_json::nlohmann_json Threads::Threads)
-
-# PCL 1.13 only for the LCCP baseline (eval/lccp_baseline.cpp, thesis §6.1.2), linked privately so
-# that its include directories reach no other target. COMPONENTS segmentation pulls in PCL's own
-# dependencies (common, octree, search, kdtree, features, ...) by itself. Its features component
-# depends on the header-only 2d component, whose optional VTK dependency would make PCLConfig
-# search all of VTK 9, Qt and X11 (60 lines of output, ~4 s of configure time) for nothing that
-# LCCP uses. VTK is therefore not searched here, and PCL's chatter (status lines and its
-# "** WARNING ** ... related to vtk will be disabled" notices) is kept below the WARNING level;
-# real warnings and errors still show. PCL then adds -DDISABLE_VTK, which no PCL 1.13 header reads.
-set(CMAKE_DISABLE_FIND_PACKAGE_VTK ON)
-set(_nudge_log_level "${CMAKE_MESSAGE_LOG_LEVEL}")
-set(CMAKE_MESSAGE_LOG_LEVEL WARNING)
-find_package(PCL 1.13 REQUIRED COMPONENTS common segmentation)
-set(CMAKE_MESSAGE_LOG_LEVEL "${_nudge_log_level}")
-unset(CMAKE_DISABLE_FIND_PACKAGE_VTK)
-message(STATUS "nudge: PCL ${PCL_VERSION} (segmentation) for the LCCP baseline")
 
 nudge_layer(eval DIRS eval
   PUBLIC_DEPS nudge::sim
