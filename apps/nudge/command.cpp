@@ -7,10 +7,11 @@ namespace nudge::cli {
 Run registerScene(CLI::App& app);
 Run registerHypotheses(CLI::App& app);
 Run registerSegment(CLI::App& app);
+Run registerComplete(CLI::App& app);
 Run registerEval(CLI::App& app);
 
 const std::vector<Register>& commands() {
-  static const std::vector<Register> all = {registerScene, registerHypotheses, registerSegment,
+  static const std::vector<Register> all = {registerScene, registerHypotheses, registerSegment, registerComplete,
                                                   registerEval};
   return all;
 }

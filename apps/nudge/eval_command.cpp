@@ -14,6 +14,7 @@
 #include "nudge/core/files.hpp"
 #include "nudge/eval/hypotheses_eval.hpp"
 #include "nudge/eval/segmentation_eval.hpp"
+#include "nudge/eval/shape_eval.hpp"
 
 namespace nudge::cli {
 namespace {
@@ -168,6 +169,99 @@ Run registerEvalSegmentation(CLI::App& eval) {
   };
 }
 
+
+Run registerEvalShape(CLI::App& eval) {
+  auto o = std::make_shared<SceneOptions>();
+  o->scenes = 10;
+  CLI::App* sub = eval.add_subcommand(
+      "shape",
+      "Symmetry-based shape completion (§6.2) against the true meshes: per object a single view "
+      "(ground-truth mask, or the segmentation after --pushes pushes), mean nearest-neighbour "
+      "distances both ways after the 24-start ICP and unaligned, silhouette IoU and ZNCC, ms per "
+      "step, the multi-view gain and a sampling-density sweep (Fig. 6.8)");
+  addSceneOptions(sub, *o);
+  auto input = std::make_shared<std::string>("gt-mask");
+  auto pushes = std::make_shared<int>(3);
+  auto depth = std::make_shared<std::string>("rgbd");
+  auto positions = std::make_shared<int>(20);
+  auto orientations = std::make_shared<int>(10);
+  auto no_sweep = std::make_shared<bool>(false);
+  auto no_multi = std::make_shared<bool>(false);
+  auto ids = std::make_shared<std::vector<std::string>>();
+  auto out_dir = std::make_shared<std::string>();
+  sub->add_option("--input", *input,
+                  "gt-mask (every object of the set, upright beside 2 others, its ground-truth "
+                  "pixels) or segmentation (--scenes heaps of --count, segmented by pushing)")
+      ->check(CLI::IsMember({"gt-mask", "segmentation"}))
+      ->capture_default_str();
+  sub->add_option("--ids", *ids, "gt-mask: only these object ids (default: the whole set)")
+      ->delimiter(',');
+  sub->add_option("--pushes", *pushes, "segmentation: pushes per scene (1..20)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  sub->add_option("--depth", *depth, "rgbd (structured-light-like noise) or stereo (SGBM)")
+      ->check(CLI::IsMember({"rgbd", "stereo"}))
+      ->capture_default_str();
+  sub->add_option("--positions", *positions, "Symmetry plane positions per support plane")
+      ->check(CLI::Range(1, 200))
+      ->capture_default_str();
+  sub->add_option("--orientations", *orientations, "Orientations per position")
+      ->check(CLI::Range(1, 200))
+      ->capture_default_str();
+  sub->add_flag("--no-sweep", *no_sweep, "Skip the sampling-density sweep");
+  sub->add_flag("--no-multi-view", *no_multi, "Skip the multi-view completion");
+  sub->add_option("--out", *out_dir,
+                  "Also write per object completed.ply, steps.png and views.png (true shape in "
+                  "grey) into this folder");
+  return [o, input, pushes, depth, positions, orientations, no_sweep, no_multi, ids, out_dir]() {
+    eval::ShapeEvalConfig config;
+    config.input = eval::parseShapeInput(*input);
+    config.scenes = o->scenes;
+    config.seed = o->seed;
+    config.objects_dir = o->objects;
+    config.count = o->count;
+    config.pushes = *pushes;
+    config.depth = sim::parseDepthMode(*depth);
+    config.object_ids = *ids;
+    config.completion.num_positions = *positions;
+    config.completion.num_orientations = *orientations;
+    config.multi_view = !*no_multi;
+    config.output_dir = *out_dir;
+    if (!out_dir->empty()) ensureWritableDir(*out_dir);
+    if (*no_sweep) config.sweep.clear();
+    if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
+    checkJsonTarget(o->json);
+    progress("eval shape", std::string("input ") + *input + ", seed " + std::to_string(config.seed));
+    const eval::ShapeEvalResult r =
+        eval::evaluateShapes(config, [](int k, int n, const eval::ObjectShapeResult& s) {
+          char line[400];
+          if (s.single.completed)
+            std::snprintf(line, sizeof line,
+                          "%d of %d %s (seed %llu): %.1f / %.1f mm, IoU %.2f, %.0f ms%s",
+                          k + 1, n, s.id.c_str(), static_cast<unsigned long long>(s.seed),
+                          s.single.aligned.completed_to_model_mm,
+                          s.single.aligned.model_to_completed_mm, s.single.aligned.iou,
+                          s.single.ms.total, s.multi.completed ? "" : "");
+          else
+            std::snprintf(line, sizeof line, "%d of %d %s (seed %llu): not completed: %s", k + 1,
+                          n, s.id.c_str(), static_cast<unsigned long long>(s.seed),
+                          s.message.c_str());
+          progress("eval shape", line);
+        });
+    eval::writeShapeEvalJson(o->json, config, r);
+    std::printf(
+        "shape (%s): %d of %d completed; completed->model %.1f mm, model->completed %.1f mm "
+        "(worst object %.1f mm), IoU %.3f, ZNCC %.3f, %.1f ms per object; multi-view (%d): %.1f "
+        "/ %.1f mm, IoU %.3f; wrote %s\n",
+        *input == "gt-mask" ? "gt-mask" : "segmentation", r.single.objects, r.attempted,
+        r.single.completed_to_model_mm, r.single.model_to_completed_mm, r.single.max_distance_mm,
+        r.single.iou, r.single.zncc, r.single.ms.total, r.multi.objects,
+        r.multi.completed_to_model_mm, r.multi.model_to_completed_mm, r.multi.iou,
+        o->json.c_str());
+    return 0;
+  };
+}
+
 }  // namespace
 
 Run registerEval(CLI::App& app) {
@@ -175,7 +269,7 @@ Run registerEval(CLI::App& app) {
   eval->require_subcommand(1);
   // One entry per evaluation; add new ones here.
   std::vector<std::pair<CLI::App*, Run>> runs;
-  for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation}) {
+  for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation, registerEvalShape}) {
     Run run = add(*eval);
     runs.emplace_back(eval->get_subcommands({}).back(), std::move(run));
   }

@@ -406,7 +406,19 @@ void addCandidates(const std::vector<Eigen::Vector3f>& points, const Eigen::Vect
     return along[static_cast<std::size_t>(std::lround(q * static_cast<double>(along.size() - 1)))];
   };
   const double lo = quantile(config.position_quantile_low);
-  const double hi = quantile(config.position_quantile_high);
+  double hi = quantile(config.position_quantile_high);
+  if (config.position_extension > 0.0) {
+    // (Ours) Beyond the visible depth: an object seen edge-on shows a thin front whose depth
+    // quantiles all lie before its centre.
+    const Eigen::Vector3d across = up.cross(axis_t).normalized();
+    double a_min = std::numeric_limits<double>::infinity(), a_max = -a_min;
+    for (const auto& p : points) {
+      const double a = (p.cast<double>() - center).dot(across);
+      a_min = std::min(a_min, a);
+      a_max = std::max(a_max, a);
+    }
+    hi += config.position_extension * (a_max - a_min);
+  }
   const double step_deg = 2.0 * config.max_rotation_deg / config.num_orientations;
   for (int i = 0; i < config.num_positions; ++i) {
     const double t = config.num_positions == 1

@@ -98,6 +98,13 @@ struct SymmetryCompletionConfig {
   /// The positions span these quantiles of the object along the projected view axis.
   double position_quantile_low = 0.1;
   double position_quantile_high = 0.9;
+  /// (Ours) The far end of the positions is moved back by this fraction of the object's width
+  /// across the view (0 = thesis): an object seen edge-on (a bottle's narrow side, a block's
+  /// edge) shows a thin front whose depth quantiles all lie before its centre. Measured on the
+  /// YCB gt-mask evaluation (seeds 1 and 21, 40 views): 0 gives silhouette IoU 0.850 / 0.846,
+  /// 0.25 gives 0.848 / 0.854 and keeps every object within 15 mm, 0.5 gives 0.843 / 0.870 but
+  /// lets one block through at 21 mm.
+  double position_extension = 0.25;
   /// Points used to rate a candidate (a deterministic subsample): 500 rate as well as 3000 (the
   /// rating is a mean) at a sixth of the time.
   int max_rating_points = 500;

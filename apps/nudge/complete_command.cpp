@@ -1,0 +1,217 @@
+// nudge complete: symmetry-based shape completion (thesis ch. 4) of a segmentation written by
+// `nudge segment` (robot/episode_io.hpp layout), and a mesh for grasp planning (§4.3). With
+// several pushes the views after each push are fused by the estimated motions (§6.2.3).
+
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <optional>
+#include <string>
+
+#include "command.hpp"
+#include "nudge/core/check.hpp"
+#include "nudge/core/files.hpp"
+#include "nudge/core/frame_io.hpp"
+#include "nudge/core/image_io.hpp"
+#include "nudge/core/json_io.hpp"
+#include "nudge/core/pose.hpp"
+#include "nudge/core/triangle_mesh.hpp"
+#include "nudge/geometry/point_cloud_io.hpp"
+#include "nudge/shape/completion_images.hpp"
+#include "nudge/shape/surface_mesh.hpp"
+#include "nudge/shape/symmetry_completion.hpp"
+
+namespace nudge::cli {
+namespace {
+
+namespace fs = std::filesystem;
+
+Eigen::Isometry3d poseField(const Json& j, const char* key, const fs::path& file) {
+  NUDGE_CHECK(j.contains(key) && j[key].is_array() && j[key].size() == 16, file.string(), ": '",
+              key, "' must be 16 numbers");
+  std::array<double, 16> m{};
+  for (std::size_t i = 0; i < 16; ++i) {
+    NUDGE_CHECK(j[key][i].is_number(), file.string(), ": '", key, "' must be 16 numbers");
+    m[i] = j[key][i].get<double>();
+  }
+  return fromRowMajor(m, key);
+}
+
+/// The motion X_now_first of hypothesis `id` in a push.json, if it lists it.
+std::optional<Eigen::Isometry3d> motionOf(const Json& push, int id, const fs::path& file) {
+  if (!push.contains("hypotheses") || !push["hypotheses"].is_array()) return std::nullopt;
+  for (const Json& h : push["hypotheses"])
+    if (h.is_object() && h.contains("id") && h["id"].is_number_integer() && h["id"].get<int>() == id)
+      return poseField(h, "X_now_first", file);
+  return std::nullopt;
+}
+
+Json planeJson(const Plane& p) {
+  return {{"normal", {p.normal.x(), p.normal.y(), p.normal.z()}}, {"d", p.d}};
+}
+
+}  // namespace
+
+Run registerComplete(CLI::App& app) {
+  struct Options {
+    std::string segmentation;
+    std::string out;
+    int positions = 20;
+    int orientations = 10;
+    bool single_view = false;
+    std::string mesh_method = "poisson";
+  };
+  auto o = std::make_shared<Options>();
+  CLI::App* sub = app.add_subcommand(
+      "complete",
+      "Complete the shape of a segmented object by symmetry (ch. 4) and mesh it (§4.3): "
+      "completed.ply (coloured by category: original red, mirrored green, sides dark blue, "
+      "bottom light blue), completed-rgb.ply, mesh.ply, mesh.obj, completion.json, steps.png, "
+      "views.png");
+  sub->add_option("--segmentation", o->segmentation,
+                  "Episode folder written by nudge segment (segmentation.json, push-K/)")
+      ->required();
+  sub->add_option("--out", o->out, "Output directory")->required();
+  sub->add_option("--positions", o->positions, "Symmetry plane positions per support plane")
+      ->check(CLI::Range(1, 200))
+      ->capture_default_str();
+  sub->add_option("--orientations", o->orientations, "Orientations per position")
+      ->check(CLI::Range(1, 200))
+      ->capture_default_str();
+  sub->add_flag("--single-view", o->single_view,
+                "Use the last push's view only (default: fuse the views of every push)");
+  sub->add_option("--mesh", o->mesh_method, "Mesh method: poisson or greedy (PCL)")
+      ->check(CLI::IsMember({"poisson", "greedy"}))
+      ->capture_default_str();
+  return [o]() {
+    const fs::path dir = o->segmentation;
+    const fs::path seg_file = dir / "segmentation.json";
+    const Json seg = readJsonFile(seg_file);
+    NUDGE_CHECK(seg.is_object() && seg.contains("segmented") && seg["segmented"].is_boolean(),
+                seg_file.string(), ": no boolean 'segmented'");
+    NUDGE_CHECK(seg["segmented"].get<bool>(), seg_file.string(),
+                ": the episode segmented no object, there is nothing to complete");
+    NUDGE_CHECK(seg.contains("segmentation") && seg["segmentation"].is_object() &&
+                    seg.contains("pushes") && seg["pushes"].is_array() && !seg["pushes"].empty(),
+                seg_file.string(), ": needs 'segmentation' and a non-empty 'pushes'");
+    const int id = jsonField<int>(seg["segmentation"], "id", seg_file);
+    const Eigen::Isometry3d X_final_first = poseField(seg["segmentation"], "X_now_first", seg_file);
+    const int num_pushes = static_cast<int>(seg["pushes"].size());
+    ensureWritableDir(o->out);
+    const fs::path out = o->out;
+
+    // The principal view: the final segmentation in the last push's frame after.
+    CompletionInput input;
+    const fs::path last_dir = dir / ("push-" + std::to_string(num_pushes));
+    const RgbdFrame last = loadFrame(last_dir / "after");
+    {
+      CompletionView view;
+      view.object_W = readPointCloudPly(dir / "segmentation.ply");
+      view.camera = last.camera;
+      view.X_WC = last.X_WC;
+      view.depth_m = last.depth_m;
+      input.views.push_back(std::move(view));
+    }
+    CloudConfig cloud;
+    cloud.pixel_stride = 2;
+    input.scene_R = makeOrganizedCloud(last, cloud).cloud.points_W;
+    // Earlier views: each push whose push.json lists the object, mapped by the motion since.
+    if (!o->single_view) {
+      for (int k = num_pushes - 1; k >= 1; --k) {
+        const fs::path push_dir = dir / ("push-" + std::to_string(k));
+        const fs::path push_file = push_dir / "push.json";
+        const Json push = readJsonFile(push_file);
+        if (!push.contains("selected_id") || !push["selected_id"].is_number_integer() ||
+            push["selected_id"].get<int>() != id)
+          continue;  // confirmed.ply holds another hypothesis there
+        const auto X_k = motionOf(push, id, push_file);
+        if (!X_k) continue;
+        CompletionView view;
+        view.object_W = readPointCloudPly(push_dir / "confirmed.ply");
+        if (view.object_W.size() < 30) continue;
+        const RgbdFrame frame = loadFrame(push_dir / "after");
+        view.camera = frame.camera;
+        view.X_WC = frame.X_WC;
+        view.depth_m = frame.depth_m;
+        view.X_RW = X_final_first * X_k->inverse();
+        input.views.push_back(std::move(view));
+      }
+    }
+    progress("complete", std::to_string(input.views.size()) + " view(s), " +
+                             std::to_string(input.views[0].object_W.size()) +
+                             " points in the last");
+
+    SymmetryCompletionConfig config;
+    config.num_positions = o->positions;
+    config.num_orientations = o->orientations;
+    const CompletionResult r = completeShape(input, config);
+    NUDGE_CHECK(r.status == CompletionStatus::kCompleted, "the completion failed (",
+                toString(r.status), "): ", r.message);
+    writePointCloudPly(out / "completed.ply", r.categoryCloud());
+    writePointCloudPly(out / "completed-rgb.ply", r.colorCloud());
+    const CompletionView& principal = input.views[0];
+    writePng(out / "steps.png", drawCompletionSteps(last, r));
+    writePng(out / "views.png", drawCompletionViews(r, principal.X_WC, -input.gravity_R));
+    progress("complete", std::to_string(r.points_R.size()) + " points (" +
+                             std::to_string(r.num_mirrored) + " mirrored, " +
+                             std::to_string(r.num_side) + " sides, " +
+                             std::to_string(r.num_bottom) + " bottom) in " +
+                             std::to_string(static_cast<int>(r.ms.total)) + " ms");
+
+    shape::MeshConfig mesh_config;
+    mesh_config.method = o->mesh_method == "greedy" ? shape::MeshMethod::kGreedyProjection
+                                                    : shape::MeshMethod::kPoisson;
+    const shape::MeshResult mesh = shape::meshFromPoints(r.points_R, {}, mesh_config);
+    writePly(out / "mesh.ply", mesh.mesh);
+    writeObj(out / "mesh.obj", mesh.mesh);
+    progress("complete", "mesh: " + mesh.message);
+
+    const SupportPlane& support = r.support.planes[static_cast<std::size_t>(r.symmetry.support_index)];
+    Json supports = Json::array();
+    for (const SupportPlane& s : r.support.planes)
+      supports.push_back({{"plane", planeJson(s.plane)},
+                          {"inliers", s.num_inliers},
+                          {"tilt_deg", s.tilt_deg},
+                          {"below_fraction", s.below_fraction},
+                          {"gap_m", s.gap_m},
+                          {"rating", s.rating}});
+    writeJsonFile(
+        out / "completion.json",
+        Json{{"views", input.views.size()},
+             {"support_plane", planeJson(support.plane)},
+             {"support_planes", supports},
+             {"symmetry_plane",
+              {{"point", {r.symmetry.point_R.x(), r.symmetry.point_R.y(), r.symmetry.point_R.z()}},
+               {"normal",
+                {r.symmetry.normal_R.x(), r.symmetry.normal_R.y(), r.symmetry.normal_R.z()}},
+               {"offset_m", r.symmetry.offset_m},
+               {"rotation_deg", r.symmetry.rotation_deg}}},
+             {"rating", r.symmetry.rating},
+             {"candidates", r.num_candidates},
+             {"mean_spacing_m", r.mean_spacing_m},
+             {"points",
+              {{"original", r.num_original},
+               {"mirrored", r.num_mirrored},
+               {"side", r.num_side},
+               {"bottom", r.num_bottom},
+               {"outliers_removed", r.num_outliers}}},
+             {"ms",
+              {{"support", r.ms.support},
+               {"symmetry", r.ms.symmetry},
+               {"sides_bottom", r.ms.sides_bottom},
+               {"total", r.ms.total},
+               {"mesh", mesh.ms}}},
+             {"mesh",
+              {{"method", o->mesh_method},
+               {"vertices", mesh.mesh.vertices.size()},
+               {"faces", mesh.mesh.faces.size()},
+               {"closed", mesh.closed}}},
+             {"frame", "W of the last push's frame after"}});
+    std::printf("complete: %zu points from %zu view(s), mesh %zu faces (%s); wrote %s\n",
+                r.points_R.size(), input.views.size(), mesh.mesh.faces.size(),
+                mesh.closed ? "closed" : "open", o->out.c_str());
+    return 0;
+  };
+}
+
+}  // namespace nudge::cli
