@@ -1,5 +1,8 @@
 #include "command.hpp"
 
+#include <fcntl.h>
+#include <unistd.h>
+
 #include <cstdio>
 
 namespace nudge::cli {
@@ -20,6 +23,22 @@ void progress(const std::string& stage, const std::string& message) {
   static const auto start = std::chrono::steady_clock::now();
   const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   std::fprintf(stderr, "[%7.1f s] %s: %s\n", t, stage.c_str(), message.c_str());
+}
+
+QuietStdout::QuietStdout() {
+  std::fflush(stdout);
+  saved_fd_ = ::dup(STDOUT_FILENO);
+  const int null_fd = ::open("/dev/null", O_WRONLY);
+  if (saved_fd_ >= 0 && null_fd >= 0) ::dup2(null_fd, STDOUT_FILENO);
+  if (null_fd >= 0) ::close(null_fd);
+}
+
+QuietStdout::~QuietStdout() {
+  std::fflush(stdout);
+  if (saved_fd_ >= 0) {
+    ::dup2(saved_fd_, STDOUT_FILENO);
+    ::close(saved_fd_);
+  }
 }
 
 }  // namespace nudge::cli

@@ -23,4 +23,18 @@ const std::vector<Register>& commands();
 /// Progress on stderr: "[ 12.3 s] stage: message".
 void progress(const std::string& stage, const std::string& message);
 
+/// While alive, the process's stdout (fd 1) goes to /dev/null: for library code that prints
+/// where it should not (PCL's Poisson reconstruction writes "Vertex pair not in list" lines to
+/// stdout, which holds the CLI's one summary line). Not for use while other threads print.
+class QuietStdout {
+ public:
+  QuietStdout();
+  ~QuietStdout();
+  QuietStdout(const QuietStdout&) = delete;
+  QuietStdout& operator=(const QuietStdout&) = delete;
+
+ private:
+  int saved_fd_ = -1;
+};
+
 }  // namespace nudge::cli

@@ -161,7 +161,10 @@ Run registerComplete(CLI::App& app) {
     shape::MeshConfig mesh_config;
     mesh_config.method = o->mesh_method == "greedy" ? shape::MeshMethod::kGreedyProjection
                                                     : shape::MeshMethod::kPoisson;
-    const shape::MeshResult mesh = shape::meshFromPoints(r.points_R, {}, mesh_config);
+    const shape::MeshResult mesh = [&] {
+      const QuietStdout quiet;  // PCL's Poisson prints "Vertex pair not in list" to stdout
+      return shape::meshFromPoints(r.points_R, {}, mesh_config);
+    }();
     writePly(out / "mesh.ply", mesh.mesh);
     writeObj(out / "mesh.obj", mesh.mesh);
     progress("complete", "mesh: " + mesh.message);
