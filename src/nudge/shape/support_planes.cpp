@@ -69,13 +69,22 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
   const double reach = config.neighborhood_radii * std::max(radius, 0.01);
   const KdTree3f object_tree(object_W);
   std::vector<Eigen::Vector3f> near;
-  for (const auto& q : scene_W) {
-    if (!q.allFinite()) continue;
-    if ((q.cast<double>() - center).norm() > reach) continue;
-    if (config.object_exclusion_m > 0.0 &&
-        object_tree.nearest(q).sq_dist < config.object_exclusion_m * config.object_exclusion_m)
-      continue;
-    near.push_back(q);
+  for (const auto& q : scene_W)
+    if (q.allFinite() && (q.cast<double>() - center).norm() <= reach) near.push_back(q);
+  // Thin to twice the RANSAC's share before the (KD-tree) object test: the object covers at
+  // most about half of its neighbourhood.
+  const std::size_t pre_max = 2 * static_cast<std::size_t>(config.max_neighborhood_points);
+  if (near.size() > pre_max) {
+    const double step = static_cast<double>(near.size()) / static_cast<double>(pre_max);
+    std::vector<Eigen::Vector3f> thinned;
+    thinned.reserve(pre_max);
+    for (std::size_t i = 0; i < pre_max; ++i)
+      thinned.push_back(near[static_cast<std::size_t>(static_cast<double>(i) * step)]);
+    near.swap(thinned);
+  }
+  if (config.object_exclusion_m > 0.0) {
+    const float r2 = static_cast<float>(config.object_exclusion_m * config.object_exclusion_m);
+    std::erase_if(near, [&](const Eigen::Vector3f& q) { return object_tree.nearest(q).sq_dist < r2; });
   }
   result.neighborhood_points = static_cast<int>(near.size());
   if (near.size() > static_cast<std::size_t>(config.max_neighborhood_points)) {

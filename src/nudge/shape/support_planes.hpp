@@ -74,7 +74,9 @@ struct SupportPlane {
 /// Outcome of findSupportPlanes().
 struct SupportPlaneResult {
   std::vector<SupportPlane> planes;  ///< best first, at most max_kept
-  int neighborhood_points = 0;       ///< scene points within the neighbourhood, object removed
+  /// Scene points of the neighbourhood, object removed (after a first thinning to twice
+  /// max_neighborhood_points).
+  int neighborhood_points = 0;
   int planes_found = 0;              ///< planes the RANSAC found before the tilt filter
   double object_radius_m = 0.0;      ///< r_obj
   Eigen::Vector3d object_center_W = Eigen::Vector3d::Zero();

@@ -439,16 +439,18 @@ void addCandidates(const std::vector<Eigen::Vector3f>& points, const Eigen::Vect
   }
 }
 
-/// Mean distance of a point to its nearest neighbour (§4.2.1, d).
+/// Mean distance of a point to its nearest neighbour (§4.2.1, d), estimated over at most 2000
+/// evenly spread query points (a mean over 2000 samples is within ~1 % of the full one).
 double meanSpacing(const std::vector<Eigen::Vector3f>& points) {
   const KdTree3f tree(points);
+  const std::size_t n = points.size(), m = std::min<std::size_t>(n, 2000);
   double sum = 0.0;
   std::vector<KdNeighbor> nn;
-  for (const auto& p : points) {
-    tree.knn(p, 2, nn);
+  for (std::size_t i = 0; i < m; ++i) {
+    tree.knn(points[i * n / m], 2, nn);
     sum += nn.size() > 1 ? std::sqrt(static_cast<double>(nn[1].sq_dist)) : 0.0;
   }
-  return sum / static_cast<double>(points.size());
+  return sum / static_cast<double>(m);
 }
 
 }  // namespace
