@@ -1,0 +1,501 @@
+#include "nudge/collision/collision_detector.hpp"
+
+#include <Eigen/Cholesky>
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <sstream>
+
+#include "nudge/core/check.hpp"
+
+namespace nudge::collision {
+namespace {
+
+/// Median of |r| / sigma for a 2-D isotropic Gaussian r (Rayleigh): sqrt(2 ln 2). Divides the
+/// median residual length to estimate sigma robustly.
+constexpr double kRayleighMedian = 1.1774100225154747;
+/// Tukey biweight constant in units of sigma: 95 % efficiency at the Gaussian (the usual choice).
+constexpr double kTukeyC = 4.685;
+
+/// Flow vectors sampled on the grid, structure of arrays.
+struct Samples {
+  std::vector<double> u, v, fx, fy;  ///< position [px] and flow [px]
+  std::vector<char> in_window;
+  int size() const { return static_cast<int>(u.size()); }
+};
+
+/// Median of `values` (reordered in place); 0 for an empty vector.
+double median(std::vector<double>& values) {
+  if (values.empty()) return 0.0;
+  const auto mid = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), mid, values.end());
+  return *mid;
+}
+
+/// Robust fit of the quadratic ego-motion model: least squares, then Tukey-biweight IRLS with
+/// the scale re-estimated from the median residual each round. Returns the parameters; `rx`,
+/// `ry` receive the residual flow and `sigma` its robust spread (floored).
+std::array<double, 8> fitQuadraticEgoMotion(const Samples& s, cv::Size size, int iterations,
+                                            double sigma_floor, std::vector<double>& rx,
+                                            std::vector<double>& ry, double& sigma) {
+  const int n = s.size();
+  const double cx = 0.5 * size.width, cy = 0.5 * size.height;
+  const double scale = 0.5 * std::max(size.width, size.height);
+  // Design matrix of the 2n equations: rows J1 = (1, x, y, 0, 0, 0, x^2, xy) for the x flow of
+  // each vector (first n rows), J2 = (0, 0, 0, 1, x, y, xy, y^2) for its y flow (last n rows).
+  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * n, 8);
+  Eigen::VectorXd b(2 * n);
+  for (int i = 0; i < n; ++i) {
+    const double x = (s.u[i] - cx) / scale, y = (s.v[i] - cy) / scale;
+    a.row(i) << 1.0, x, y, 0.0, 0.0, 0.0, x * x, x * y;
+    a.row(n + i) << 0.0, 0.0, 0.0, 1.0, x, y, x * y, y * y;
+    b(i) = s.fx[i];
+    b(n + i) = s.fy[i];
+  }
+  Eigen::VectorXd sqrt_w = Eigen::VectorXd::Ones(2 * n);  // per equation, both rows of a vector
+  Eigen::Matrix<double, 8, 1> params = Eigen::Matrix<double, 8, 1>::Zero();
+  Eigen::VectorXd residual(2 * n);
+  std::vector<double> e(n), scratch;
+  Eigen::MatrixXd weighted(2 * n, 8);
+  for (int it = 0; it <= iterations; ++it) {
+    // Weighted normal equations (A^T W A) p = A^T W b, with a tiny ridge that keeps them solvable
+    // when the vectors cover a thin strip only.
+    weighted = sqrt_w.asDiagonal() * a;
+    Eigen::Matrix<double, 8, 8> h = weighted.transpose() * weighted;
+    const Eigen::Matrix<double, 8, 1> g = weighted.transpose() * sqrt_w.cwiseProduct(b);
+    h.diagonal().array() += 1e-9 * (h.trace() + 1.0);
+    const Eigen::LDLT<Eigen::Matrix<double, 8, 8>> ldlt(h);
+    const Eigen::Matrix<double, 8, 1> sol = ldlt.solve(g);
+    if (ldlt.info() == Eigen::Success && sol.allFinite()) {
+      params = sol;
+    } else {
+      // Degenerate: the weighted mean translation.
+      const double wx = sqrt_w.head(n).squaredNorm(), wy = sqrt_w.tail(n).squaredNorm();
+      params.setZero();
+      if (wx > 0.0) params(0) = sqrt_w.head(n).cwiseAbs2().dot(b.head(n)) / wx;
+      if (wy > 0.0) params(3) = sqrt_w.tail(n).cwiseAbs2().dot(b.tail(n)) / wy;
+    }
+    residual.noalias() = b - a * params;
+    for (int i = 0; i < n; ++i)
+      e[i] = std::sqrt(residual(i) * residual(i) + residual(n + i) * residual(n + i));
+    scratch = e;
+    sigma = std::max(sigma_floor, median(scratch) / kRayleighMedian);
+    if (it == iterations) break;
+    const double c = kTukeyC * sigma;
+    for (int i = 0; i < n; ++i) {
+      const double t = e[i] / c;
+      const double w = t < 1.0 ? 1.0 - t * t : 0.0;  // sqrt of the biweight (1 - t^2)^2
+      sqrt_w(i) = sqrt_w(n + i) = w;
+    }
+  }
+  rx.assign(residual.data(), residual.data() + n);
+  ry.assign(residual.data() + n, residual.data() + 2 * n);
+  std::array<double, 8> out{};
+  for (int k = 0; k < 8; ++k) out[static_cast<size_t>(k)] = params(k);
+  return out;
+}
+
+CollisionResult finish(CollisionResult r, VisionStatus status, const std::string& why) {
+  r.vision_status = status;
+  r.vision_collision = false;
+  r.collision = r.ft_collision;
+  r.source = r.ft_collision ? CollisionSource::kForceTorque : CollisionSource::kNone;
+  std::ostringstream os;
+  os << "vision " << toString(status) << " (" << why << "); "
+     << (r.collision ? "collision by F/T" : "no collision");
+  r.message = os.str();
+  return r;
+}
+
+bool isMask(const cv::Mat& m, cv::Size size) {
+  return m.empty() || (m.type() == CV_8UC1 && m.size() == size);
+}
+
+}  // namespace
+
+const char* toString(VisionStatus status) {
+  switch (status) {
+    case VisionStatus::kOk:
+      return "ok";
+    case VisionStatus::kNoMotion:
+      return "no_motion";
+    case VisionStatus::kTooFewVectors:
+      return "too_few_vectors";
+    case VisionStatus::kHandNotInView:
+      return "hand_not_in_view";
+    case VisionStatus::kInvalidInput:
+      return "invalid_input";
+  }
+  return "unknown";
+}
+
+const char* toString(CollisionSource source) {
+  switch (source) {
+    case CollisionSource::kNone:
+      return "none";
+    case CollisionSource::kVision:
+      return "vision";
+    case CollisionSource::kForceTorque:
+      return "ft";
+    case CollisionSource::kBoth:
+      return "both";
+  }
+  return "unknown";
+}
+
+std::string CollisionConfig::validate() const {
+  std::ostringstream os;
+  auto bad = [&](const char* field, double value, const char* constraint) {
+    if (os.tellp() == 0)
+      os << "CollisionConfig." << field << " = " << value << " must be " << constraint;
+  };
+  auto positive = [](double v) { return v > 0.0 && std::isfinite(v); };
+  if (grid_stride_px < 1 || grid_stride_px > 64)
+    bad("grid_stride_px", grid_stride_px, "in [1, 64]");
+  if (mask_dilation_px < 0 || mask_dilation_px > 100)
+    bad("mask_dilation_px", mask_dilation_px, "in [0, 100]");
+  if (min_vectors < 16)
+    bad("min_vectors", min_vectors, ">= 16 (twice the ego-model's 8 parameters)");
+  if (!(static_flow_px >= 0.0 && std::isfinite(static_flow_px)))
+    bad("static_flow_px", static_flow_px, "finite and >= 0");
+  if (ego_motion != EgoMotionModel::kQuadratic && ego_motion != EgoMotionModel::kDominantCluster)
+    bad("ego_motion", static_cast<int>(ego_motion), "kQuadratic or kDominantCluster");
+  if (ego_irls_iterations < 0 || ego_irls_iterations > 100)
+    bad("ego_irls_iterations", ego_irls_iterations, "in [0, 100]");
+  if (!positive(flow_noise_floor_px))
+    bad("flow_noise_floor_px", flow_noise_floor_px, "finite and > 0");
+  if (!positive(position_unit_px)) bad("position_unit_px", position_unit_px, "finite and > 0");
+  if (!(window_ahead_fraction >= 0.0 && window_ahead_fraction <= 2.0))
+    bad("window_ahead_fraction", window_ahead_fraction, "in [0, 2]");
+  if (!(min_direction_px >= 0.0 && std::isfinite(min_direction_px)))
+    bad("min_direction_px", min_direction_px, "finite and >= 0");
+  if (!(min_window_fraction >= 0.0 && min_window_fraction < 1.0))
+    bad("min_window_fraction", min_window_fraction, "in [0, 1)");
+  if (min_cluster_vectors < 1) bad("min_cluster_vectors", min_cluster_vectors, ">= 1");
+  if (!(min_relative_motion_px >= 0.0 && std::isfinite(min_relative_motion_px)))
+    bad("min_relative_motion_px", min_relative_motion_px, "finite and >= 0");
+  if (!(min_relative_motion_sigma >= 0.0 && std::isfinite(min_relative_motion_sigma)))
+    bad("min_relative_motion_sigma", min_relative_motion_sigma, "finite and >= 0");
+  if (!(ft_threshold_n > 0.0)) bad("ft_threshold_n", ft_threshold_n, "> 0 (infinity disables)");
+  if (os.tellp() == 0) {
+    if (const std::string e = xmeans.validate(); !e.empty()) os << "CollisionConfig.xmeans: " << e;
+  }
+  if (os.tellp() == 0 && min_vectors < xmeans.k_min)
+    bad("min_vectors", min_vectors, ">= xmeans.k_min");
+  return os.str();
+}
+
+XMeansConfig flowXMeansConfig() {
+  XMeansConfig c;
+  c.split_restarts = 0;
+  c.lookahead_rounds = 0;
+  return c;
+}
+
+double collisionWindowSidePx(double object_extent_m, double depth_m, double fx_px) {
+  auto positive = [](double v) { return v > 0.0 && std::isfinite(v); };
+  NUDGE_CHECK(positive(object_extent_m), "collision window: object extent ", object_extent_m,
+              " m must be finite and > 0");
+  NUDGE_CHECK(positive(depth_m), "collision window: depth ", depth_m, " m must be finite and > 0");
+  NUDGE_CHECK(positive(fx_px), "collision window: focal length ", fx_px,
+              " px must be finite and > 0");
+  return fx_px * object_extent_m / depth_m;
+}
+
+CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig& config) {
+  if (const std::string error = config.validate(); !error.empty()) throw Error(error);
+  CollisionResult r;
+
+  // Wrist force first: it decides even when the image cannot.
+  std::string ft_note;
+  if (in.wrist_force_n.has_value()) {
+    const double f = *in.wrist_force_n;
+    if (std::isfinite(f)) {
+      r.ft_collision = std::abs(f) > config.ft_threshold_n;
+    } else {
+      ft_note = ", wrist force not finite (ignored)";
+    }
+  }
+
+  // Input checks: a reported state, never a throw (the monitor runs on every frame).
+  if (in.flow.empty()) return finish(r, VisionStatus::kInvalidInput, "empty flow" + ft_note);
+  if (in.flow.type() != CV_32FC2)
+    return finish(r, VisionStatus::kInvalidInput, "flow is not CV_32FC2" + ft_note);
+  const cv::Size size = in.flow.size();
+  if (!isMask(in.ignore_mask, size))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "ignore mask is not CV_8UC1 of the flow's size " + std::to_string(size.width) +
+                      "x" + std::to_string(size.height) + ft_note);
+  if (!isMask(in.valid_mask, size))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "valid mask is not CV_8UC1 of the flow's size " + std::to_string(size.width) +
+                      "x" + std::to_string(size.height) + ft_note);
+  if (!(in.window_side_px > 0.0 && std::isfinite(in.window_side_px)))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "window side " + std::to_string(in.window_side_px) + " px" + ft_note);
+
+  // The window in front of the hand (§5.1.3).
+  const Eigen::Vector2d hand = in.hand_px;
+  if (!hand.allFinite() || hand.x() < 0.0 || hand.y() < 0.0 || hand.x() >= size.width ||
+      hand.y() >= size.height) {
+    std::ostringstream os;
+    os << "hand point (" << hand.x() << ", " << hand.y() << ") outside the " << size.width << "x"
+       << size.height << " image" << ft_note;
+    return finish(r, VisionStatus::kHandNotInView, os.str());
+  }
+  Eigen::Vector2d centre = hand;
+  const double motion_len = in.hand_motion_px.allFinite() ? in.hand_motion_px.norm() : 0.0;
+  if (motion_len >= config.min_direction_px && motion_len > 0.0)
+    centre += in.hand_motion_px / motion_len * config.window_ahead_fraction * in.window_side_px;
+  const double half = 0.5 * in.window_side_px;
+  const int x0 = static_cast<int>(std::ceil(centre.x() - half));
+  const int y0 = static_cast<int>(std::ceil(centre.y() - half));
+  const int x1 = static_cast<int>(std::floor(centre.x() + half));
+  const int y1 = static_cast<int>(std::floor(centre.y() + half));
+  r.window = cv::Rect(x0, y0, std::max(0, x1 - x0 + 1), std::max(0, y1 - y0 + 1)) &
+             cv::Rect(0, 0, size.width, size.height);
+  if (r.window.area() == 0)
+    return finish(r, VisionStatus::kHandNotInView, "window outside the image" + ft_note);
+
+  // Hand and arm pixels, dilated: their flow and the flow bleeding over their outline.
+  cv::Mat ignore;
+  if (!in.ignore_mask.empty()) {
+    if (config.mask_dilation_px > 0) {
+      const int side = 2 * config.mask_dilation_px + 1;
+      cv::dilate(in.ignore_mask, ignore,
+                 cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(side, side)));
+    } else {
+      ignore = in.ignore_mask;
+    }
+  }
+
+  // Sample the flow on the grid over the whole image (n_i counts the whole image, §5.1.3).
+  Samples s;
+  const int stride = config.grid_stride_px;
+  double max_flow = 0.0;
+  for (int v = stride / 2; v < size.height; v += stride) {
+    const cv::Vec2f* f = in.flow.ptr<cv::Vec2f>(v);
+    const unsigned char* ig = ignore.empty() ? nullptr : ignore.ptr<unsigned char>(v);
+    const unsigned char* va = in.valid_mask.empty() ? nullptr : in.valid_mask.ptr<unsigned char>(v);
+    for (int u = stride / 2; u < size.width; u += stride) {
+      if (ig != nullptr && ig[u] != 0) continue;
+      if (va != nullptr && va[u] == 0) continue;
+      const double fx = f[u][0], fy = f[u][1];
+      if (!std::isfinite(fx) || !std::isfinite(fy)) continue;
+      s.u.push_back(u);
+      s.v.push_back(v);
+      s.fx.push_back(fx);
+      s.fy.push_back(fy);
+      const bool inside = r.window.contains(cv::Point(u, v));
+      s.in_window.push_back(inside ? 1 : 0);
+      r.num_window_vectors += inside ? 1 : 0;
+      max_flow = std::max(max_flow, std::sqrt(fx * fx + fy * fy));
+    }
+  }
+  r.num_vectors = s.size();
+  if (r.num_vectors < config.min_vectors) {
+    return finish(r, VisionStatus::kTooFewVectors,
+                  std::to_string(r.num_vectors) + " usable flow vectors, fewer than " +
+                      std::to_string(config.min_vectors) + ft_note);
+  }
+  if (max_flow <= config.static_flow_px) {
+    return finish(
+        r, VisionStatus::kNoMotion,
+        "no flow vector longer than " + std::to_string(config.static_flow_px) + " px" + ft_note);
+  }
+  if (r.num_window_vectors < config.min_cluster_vectors) {
+    return finish(r, VisionStatus::kTooFewVectors,
+                  std::to_string(r.num_window_vectors) +
+                      " usable flow vectors in the window, fewer than min_cluster_vectors " +
+                      std::to_string(config.min_cluster_vectors) + ft_note);
+  }
+
+  // Ego-motion and the flow relative to it.
+  const int n = s.size();
+  std::vector<double> rx, ry;
+  double sigma = config.flow_noise_floor_px;
+  if (config.ego_motion == EgoMotionModel::kQuadratic) {
+    r.ego_params = fitQuadraticEgoMotion(s, size, config.ego_irls_iterations,
+                                         config.flow_noise_floor_px, rx, ry, sigma);
+  } else {
+    rx = s.fx;
+    ry = s.fy;
+    std::vector<double> t = s.fx;
+    const double mx = median(t);
+    t = s.fy;
+    const double my = median(t);
+    std::vector<double> e(n);
+    for (int i = 0; i < n; ++i) e[i] = std::hypot(s.fx[i] - mx, s.fy[i] - my);
+    sigma = std::max(config.flow_noise_floor_px, median(e) / kRayleighMedian);
+  }
+  r.residual_sigma_px = sigma;
+  r.motion_threshold_px =
+      std::max(config.min_relative_motion_px, config.min_relative_motion_sigma * sigma);
+
+  // X-means on (position / position_unit, relative flow / sigma) (§5.1.3).
+  Eigen::MatrixXd features(4, n);
+  for (int i = 0; i < n; ++i) {
+    features(0, i) = s.u[i] / config.position_unit_px;
+    features(1, i) = s.v[i] / config.position_unit_px;
+    features(2, i) = rx[i] / sigma;
+    features(3, i) = ry[i] / sigma;
+  }
+  const XMeansResult xm = xmeans(features, config.xmeans);
+  r.k = xm.k;
+
+  // n_i, a_i and the mean motion of each cluster.
+  r.clusters.assign(static_cast<size_t>(xm.k), FlowCluster{});
+  for (int i = 0; i < n; ++i) {
+    FlowCluster& c = r.clusters[static_cast<size_t>(xm.labels[i])];
+    ++c.n;
+    c.a += s.in_window[i];
+    c.centroid_px += Eigen::Vector2d(s.u[i], s.v[i]);
+    c.mean_flow_px += Eigen::Vector2d(s.fx[i], s.fy[i]);
+    c.relative_flow_px += Eigen::Vector2d(rx[i], ry[i]);
+  }
+  for (FlowCluster& c : r.clusters) {
+    if (c.n == 0) continue;
+    c.window_fraction = static_cast<double>(c.a) / c.n;
+    c.centroid_px /= c.n;
+    c.mean_flow_px /= c.n;
+    c.relative_flow_px /= c.n;
+  }
+  r.dominant_cluster = static_cast<int>(
+      std::max_element(r.clusters.begin(), r.clusters.end(),
+                       [](const FlowCluster& a, const FlowCluster& b) { return a.n < b.n; }) -
+      r.clusters.begin());
+  const Eigen::Vector2d ego_reference =
+      config.ego_motion == EgoMotionModel::kDominantCluster
+          ? r.clusters[static_cast<size_t>(r.dominant_cluster)].relative_flow_px
+          : Eigen::Vector2d::Zero();
+
+  // Distinct clusters, grouped into motions by single linkage of their relative flows.
+  for (FlowCluster& c : r.clusters) {
+    c.relative_flow_px -= ego_reference;
+    c.distinct = c.n > 0 && c.relative_flow_px.norm() >= r.motion_threshold_px;
+  }
+  std::vector<int> group(static_cast<size_t>(xm.k), -1);
+  int num_groups = 0;
+  for (int j = 0; j < xm.k; ++j) {
+    if (!r.clusters[static_cast<size_t>(j)].distinct || group[static_cast<size_t>(j)] >= 0)
+      continue;
+    group[static_cast<size_t>(j)] = num_groups;
+    std::vector<int> stack{j};
+    while (!stack.empty()) {
+      const int cur = stack.back();
+      stack.pop_back();
+      for (int o = 0; o < xm.k; ++o) {
+        const FlowCluster& other = r.clusters[static_cast<size_t>(o)];
+        if (!other.distinct || group[static_cast<size_t>(o)] >= 0) continue;
+        if ((other.relative_flow_px - r.clusters[static_cast<size_t>(cur)].relative_flow_px)
+                .norm() < r.motion_threshold_px) {
+          group[static_cast<size_t>(o)] = num_groups;
+          stack.push_back(o);
+        }
+      }
+    }
+    ++num_groups;
+  }
+  r.motions.assign(static_cast<size_t>(num_groups), FlowMotion{});
+  for (int j = 0; j < xm.k; ++j) {
+    if (group[static_cast<size_t>(j)] < 0) continue;
+    const FlowCluster& c = r.clusters[static_cast<size_t>(j)];
+    FlowMotion& m = r.motions[static_cast<size_t>(group[static_cast<size_t>(j)])];
+    m.clusters.push_back(j);
+    m.n += c.n;
+    m.a += c.a;
+    m.centroid_px += c.n * c.centroid_px;
+    m.relative_flow_px += c.n * c.relative_flow_px;
+  }
+  for (FlowMotion& m : r.motions) {
+    m.window_fraction = static_cast<double>(m.a) / m.n;
+    m.centroid_px /= m.n;
+    m.relative_flow_px /= m.n;
+  }
+  // Largest first (ties by first cluster), then the cluster -> motion indices.
+  std::stable_sort(r.motions.begin(), r.motions.end(),
+                   [](const FlowMotion& a, const FlowMotion& b) { return a.n > b.n; });
+  for (int g = 0; g < num_groups; ++g)
+    for (int j : r.motions[static_cast<size_t>(g)].clusters)
+      r.clusters[static_cast<size_t>(j)].motion = g;
+
+  // The test of §5.1.3 (a_i / n_i > 0.5) with enough window vectors; the firing motion with the
+  // most window vectors (ties: the larger window fraction) is the collision.
+  for (int g = 0; g < num_groups; ++g) {
+    FlowMotion& m = r.motions[static_cast<size_t>(g)];
+    m.collision =
+        m.window_fraction > config.min_window_fraction && m.a >= config.min_cluster_vectors;
+    if (!m.collision) continue;
+    if (r.colliding_motion < 0) {
+      r.colliding_motion = g;
+      continue;
+    }
+    const FlowMotion& best = r.motions[static_cast<size_t>(r.colliding_motion)];
+    if (m.a > best.a || (m.a == best.a && m.window_fraction > best.window_fraction))
+      r.colliding_motion = g;
+  }
+  r.vision_status = VisionStatus::kOk;
+  r.vision_collision = r.colliding_motion >= 0;
+
+  // Collision localization (§5.2.1): the fingertip nearest to the moved object's vectors.
+  if (r.vision_collision) {
+    Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+    int count = 0;
+    std::array<double, 2> nearest{std::numeric_limits<double>::infinity(),
+                                  std::numeric_limits<double>::infinity()};
+    for (int i = 0; i < n; ++i) {
+      if (r.clusters[static_cast<size_t>(xm.labels[i])].motion != r.colliding_motion ||
+          !s.in_window[i])
+        continue;
+      const Eigen::Vector2d p(s.u[i], s.v[i]);
+      centroid += p;
+      ++count;
+      for (int jaw = 0; jaw < 2; ++jaw) {
+        const Eigen::Vector2d& tip = in.jaw_tips_px[static_cast<size_t>(jaw)];
+        if (tip.allFinite()) nearest[jaw] = std::min(nearest[jaw], (p - tip).norm());
+      }
+    }
+    centroid /= std::max(1, count);
+    for (int jaw = 0; jaw < 2; ++jaw) {
+      const Eigen::Vector2d& tip = in.jaw_tips_px[static_cast<size_t>(jaw)];
+      if (!tip.allFinite()) continue;
+      r.jaw_distance_px[jaw] = nearest[jaw];
+      r.jaw_centroid_distance_px[jaw] = (centroid - tip).norm();
+    }
+    const bool v0 = std::isfinite(r.jaw_distance_px[0]);
+    const bool v1 = std::isfinite(r.jaw_distance_px[1]);
+    if (v0 && v1) {
+      // Nearest vector decides; within half a pixel (a tie on the sampling grid) the centroid.
+      const double d = r.jaw_distance_px[0] - r.jaw_distance_px[1];
+      if (std::abs(d) > 0.5) {
+        r.colliding_jaw = d < 0.0 ? 0 : 1;
+      } else {
+        r.colliding_jaw = r.jaw_centroid_distance_px[0] <= r.jaw_centroid_distance_px[1] ? 0 : 1;
+      }
+    } else if (v0 || v1) {
+      r.colliding_jaw = v0 ? 0 : 1;
+    }
+  }
+
+  // Fusion with the wrist force.
+  r.collision = r.vision_collision || r.ft_collision;
+  r.source = r.vision_collision
+                 ? (r.ft_collision ? CollisionSource::kBoth : CollisionSource::kVision)
+                 : (r.ft_collision ? CollisionSource::kForceTorque : CollisionSource::kNone);
+  std::ostringstream os;
+  os << "vision ok: " << r.num_vectors << " vectors (" << r.num_window_vectors
+     << " in the window), k = " << r.k << ", sigma_r = " << r.residual_sigma_px << " px; ";
+  if (r.vision_collision) {
+    const FlowMotion& c = r.motions[static_cast<size_t>(r.colliding_motion)];
+    os << "motion " << r.colliding_motion << " (" << c.clusters.size() << " clusters) moves ("
+       << c.relative_flow_px.x() << ", " << c.relative_flow_px.y()
+       << ") px against the ego-motion with " << c.a << "/" << c.n << " vectors in the window";
+    if (r.colliding_jaw >= 0) os << ", nearest jaw " << r.colliding_jaw;
+    os << "; ";
+  }
+  os << "collision: " << toString(r.source) << ft_note;
+  r.message = os.str();
+  return r;
+}
+
+}  // namespace nudge::collision

@@ -1,0 +1,277 @@
+#pragma once
+// Visual collision detection (thesis §5.1.3) fused with the wrist force/torque sensor, and
+// collision localization (§5.2.1): did the approaching hand push the object, and which jaw did it?
+//
+// The thesis's test: cluster the optical flow of the whole image (X-means); for each cluster c_i
+// count its vectors n_i in the whole image and a_i in a square window "in front of the hand" (the
+// hand position moved along its current motion, about the object's size), ignoring hand and arm
+// pixels; a cluster with a_i / n_i > 0.5 is "a unique motion caused by an object that is being
+// moved by the robot hand". The jaw whose fingertip is nearest to that motion caused it (§5.2.1).
+//
+// The head cameras move during the approach, so the whole image flows (§5.1.3: "nonzero optical
+// flow throughout the whole image ... not equal throughout the image but depends on the distance
+// to the camera"). What nudge adds so that ego-motion does not fire:
+// - Ego-motion model (EgoMotionModel::kQuadratic, default): an 8-parameter quadratic flow field
+//   u' = a0 + a1 x + a2 y + a6 x^2 + a7 x y,  v' = a3 + a4 x + a5 y + a6 x y + a7 y^2
+//   (the instantaneous flow of a camera rotating in any direction, or moving relative to a plane:
+//   Adiv 1985, Bergen et al. 1992), fitted robustly (least squares, then Tukey-biweight IRLS) to
+//   all usable flow vectors. The dominant motion of the image is the ego-motion; pan, tilt,
+//   roll and zoom-like flow (approach along the line of sight) are explained by it.
+// - Clustering runs on the flow relative to that model, in units of its robust residual spread
+//   sigma_r, plus the image position (in units of position_unit_px): features
+//   (u / p, v / p, (flow - ego)_x / sigma_r, (flow - ego)_y / sigma_r). The background is then
+//   one tight group at zero relative motion (possibly split into spatial parts, which do not
+//   move relative to the ego-motion), and a moved object stands apart by its relative flow.
+// - Only clusters whose mean relative motion is distinct from the ego-motion, by at least
+//   motion_threshold = max(min_relative_motion_px, min_relative_motion_sigma * sigma_r), count;
+//   distinct clusters whose motions agree within the same threshold form one motion
+//   (FlowMotion: X-means cuts a small object into pieces). A motion is a collision if
+//   a_i / n_i > min_window_fraction (0.5, §5.1.3) and it has at least min_cluster_vectors
+//   vectors in the window. So a part of the background that happens to lie inside the window,
+//   with the flow of the ego-motion, never fires — the case the thesis leaves to chance
+//   ("individual motion in the background ... can theoretically cause false collision
+//   detections").
+// - EgoMotionModel::kDominantCluster is the thesis's reading: no model; the largest cluster (the
+//   one "covering most of the image") is the ego-motion and distinctness is measured against its
+//   mean flow. Right for a static or translating camera; under rotation or zoom of the view the
+//   flow varies across the image, the spread sigma_r about the median flow grows with it, and
+//   so does the threshold: the test goes blind (tests: 3 px pushes found under translation,
+//   missed under a 0.4 deg roll with 1.5 % zoom, threshold 0.75 px vs > 3 px).
+// - Hand and arm pixels (the ignore mask, from the hand tracker) are dilated by
+//   mask_dilation_px so that the flow bleeding over the hand's outline is ignored too; pixels
+//   where the flow has no texture to rest on (FlowResult::valid) can be ignored as well.
+// The vision decision is OR-ed with the wrist force (§5: tactile/force sensing is what vision
+// complements): CollisionResult::source says which fired.
+
+#include <Eigen/Core>
+#include <array>
+#include <limits>
+#include <opencv2/core/mat.hpp>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "nudge/collision/xmeans.hpp"
+
+namespace nudge::collision {
+
+/// How the motion of the image as a whole (the camera's ego-motion) is estimated.
+enum class EgoMotionModel {
+  kQuadratic,        ///< robust 8-parameter quadratic flow field (rotation, zoom, planar scene)
+  kDominantCluster,  ///< the thesis's reading: the mean flow of the largest cluster
+};
+
+/// X-means options for flow features: the generic defaults without D^2 restarts and lookahead
+/// (split_restarts = 0, lookahead_rounds = 0). On the tests' synthetic scenes they found no
+/// object that the principal-axis and farthest-point starts missed (the same detections in 360
+/// trials with a moving patch, no false one in 96 of pure ego-motion), at three times the cost
+/// (~25 ms instead of ~8 ms per frame, measured on a loaded 2-core machine).
+XMeansConfig flowXMeansConfig();
+
+/// Options of detectCollision(). Image quantities in pixels of the flow field.
+struct CollisionConfig {
+  /// Flow vectors are sampled on a grid with this spacing [px] over the whole image. 8 gives
+  /// 80 x 60 = 4800 vectors at 640x480: a 5 cm object at 60 cm (48 px) holds ~36 of them, and
+  /// X-means on 4800 points takes a few ms (bench/collision_bench.cpp).
+  int grid_stride_px = 8;
+  /// The hand/arm ignore mask is dilated by this radius [px]: the flow of the hand bleeds over
+  /// its outline by about half a DIS patch (8 px) or Farneback window, and the tracked outline
+  /// is off by a few pixels. 6 covers both without hiding an object the fingertips touch.
+  int mask_dilation_px = 6;
+  /// Fewest usable vectors (outside the ignore mask, valid, finite) for a vision decision: 64,
+  /// eight per parameter of the ego-motion model; below it the frame is reported as
+  /// kTooFewVectors (black or textureless frame, hand filling the view).
+  int min_vectors = 64;
+  /// When no usable vector is longer than this [px], nothing moved: kNoMotion. 0.05 px is below
+  /// any flow method's noise on a real image, so only an exactly static (or black) input hits it.
+  double static_flow_px = 0.05;
+
+  /// Ego-motion estimate (see the header comment).
+  EgoMotionModel ego_motion = EgoMotionModel::kQuadratic;
+  /// Tukey-biweight reweighting rounds after the initial least-squares fit. 6: the weights settle
+  /// within 3-4 rounds when the object covers less than ~30 % of the vectors.
+  int ego_irls_iterations = 6;
+  /// Floor of the residual spread sigma_r [px] (flow units of the clustering and the base of the
+  /// distinctness test): a synthetic, noise-free flow would otherwise give sigma_r ~ 0 and make
+  /// every rounding difference "distinct". 0.15 px is about the accuracy of DIS on good texture.
+  double flow_noise_floor_px = 0.15;
+  /// Image distance that counts as one feature unit in the clustering [px], against sigma_r for
+  /// the flow. Under X-means' spherical model the background, spread evenly over the image, is
+  /// cut into spatial parts until their spatial spread is about that of the flow noise: at 64 px
+  /// into ~10 parts of ~200 px. That locality is what lets a small object split off: in its part
+  /// it is a large share, and the noise tail of the rest of the image, which would join it
+  /// (flow-only clustering) and push a_i / n_i below 0.5, stays in the other parts. Measured on
+  /// synthetic fields (tests' scene, sigma 0.2 px, 24 trials each): 1.5 px relative motion of a
+  /// 30x30 px patch found 24/24 at 64 px and at 256 px, 1.0 px on a 60x44 patch 15/24 at 64 px
+  /// and 0/24 at 256 px; 32 px over-splits (k = k_max) and finds 12/24 at 1.5 px.
+  double position_unit_px = 64.0;
+
+  /// The window centre is the hand point moved along the hand's image motion by this fraction of
+  /// the window side (§5.1.3 "adding a translation into the direction into which the hand is
+  /// currently moving"). 0.5: the window spans from the hand point one object size ahead,
+  /// where the object the fingertips run into lies.
+  double window_ahead_fraction = 0.5;
+  /// Below this length [px] the hand motion has no image direction (motion along the line of
+  /// sight) and the window is centred on the hand point. 1 px: shorter look-ahead projections
+  /// are dominated by the tracker's jitter.
+  double min_direction_px = 1.0;
+
+  /// A cluster is a collision when more than this fraction of its vectors lie in the window
+  /// (§5.1.3: a_i / n_i > 0.5, "most of the pixels of the cluster occur inside that small area").
+  double min_window_fraction = 0.5;
+  /// ... and at least this many of its vectors lie in the window: 6 vectors at stride 8 are an
+  /// area of ~20x20 px, a 2 cm object part at 60 cm; fewer are flow outliers, not an object.
+  int min_cluster_vectors = 6;
+  /// ... and its mean flow relative to the ego-motion is at least this long [px]. 0.75 px is
+  /// well below the 2 px that the thesis's smallest detected push (2 mm, §6.3.1) makes at 60 cm
+  /// (fx 579 px), and well above the mean of a noise cluster at DIS's accuracy.
+  double min_relative_motion_px = 0.75;
+  /// ... and at least this many residual spreads sigma_r: clusters cut out of pure noise have
+  /// means of up to ~1.5 sigma_r (2-means splits a Gaussian at +-0.8 sigma, its tails further);
+  /// 3 keeps them out when the flow is noisier than min_relative_motion_px suggests.
+  double min_relative_motion_sigma = 3.0;
+
+  /// The wrist force/torque sensor reports a collision when the tared force exceeds this [N].
+  /// 4 N as the push descent's limit (robot/push_executor.hpp): above the < 1 N inertial force
+  /// of the arm's move ramps and below what tips a light object over.
+  double ft_threshold_n = 4.0;
+
+  /// X-means options for the flow features (§5.1.3), flowXMeansConfig() by default.
+  /// min_vectors must be >= xmeans.k_min.
+  XMeansConfig xmeans = flowXMeansConfig();
+
+  /// Empty string if valid, otherwise a message naming field, value and constraint.
+  std::string validate() const;
+};
+
+/// What one frame of the collision check sees (§5.1): the flow since the last check and what
+/// hand tracking and proprioception say about the hand. All image positions in pixels of `flow`.
+struct CollisionInput {
+  /// Dense optical flow, CV_32FC2 (FlowResult::flow).
+  cv::Mat flow;
+  /// Hand and arm pixels to ignore (§5.1.3), CV_8UC1 of the flow's size, non-zero = ignore;
+  /// empty = none.
+  cv::Mat ignore_mask;
+  /// Pixels where the flow is meaningful (FlowResult::valid), CV_8UC1 of the flow's size,
+  /// non-zero = usable; empty = all.
+  cv::Mat valid_mask;
+  /// The hand position in the image (projection of the tracked or believed hand pose) [px].
+  Eigen::Vector2d hand_px = Eigen::Vector2d::Zero();
+  /// The hand's current image-space motion: the projected displacement of a point ahead of the
+  /// hand along its approach (e.g. project(p_hand + extent * approach) - project(p_hand)) [px].
+  /// Only the direction is used; shorter than CollisionConfig::min_direction_px (motion along
+  /// the line of sight) centres the window on the hand.
+  Eigen::Vector2d hand_motion_px = Eigen::Vector2d::Zero();
+  /// Side of the square window in front of the hand [px], about the object's image size
+  /// (collisionWindowSidePx()).
+  double window_side_px = 0.0;
+  /// Fingertip positions of the two jaws in the image [px]: 0 = thumb jaw, 1 = finger jaw
+  /// (robot::HandGeometry). A non-finite entry means "not visible": that jaw is not considered.
+  std::array<Eigen::Vector2d, 2> jaw_tips_px{
+      Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN()),
+      Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN())};
+  /// Magnitude of the tared wrist force [N]; nullopt when the robot has no F/T sensor.
+  std::optional<double> wrist_force_n;
+};
+
+/// Whether the vision test could run on this frame.
+enum class VisionStatus {
+  kOk,             ///< flow clustered and tested; vision_collision holds the answer
+  kNoMotion,       ///< no usable flow vector moved (static or black frames): no collision
+  kTooFewVectors,  ///< fewer than min_vectors usable vectors (textureless, masked, NaN flow)
+  kHandNotInView,  ///< the hand point or the whole window lies outside the image
+  kInvalidInput,   ///< flow empty or not CV_32FC2, a mask of another size or type, bad window
+};
+
+/// Which sensor reported the collision.
+enum class CollisionSource {
+  kNone,         ///< neither
+  kVision,       ///< optical flow only (§5.1.3)
+  kForceTorque,  ///< wrist force only
+  kBoth,         ///< both
+};
+
+/// One X-means cluster of flow vectors.
+struct FlowCluster {
+  int n = 0;                   ///< vectors of the cluster in the whole image
+  int a = 0;                   ///< of them inside the window in front of the hand
+  double window_fraction = 0;  ///< a / n
+  Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();   ///< mean image position of its vectors
+  Eigen::Vector2d mean_flow_px = Eigen::Vector2d::Zero();  ///< mean flow [px]
+  /// Mean flow relative to the ego-motion [px] (the model's prediction or the dominant cluster).
+  Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();
+  bool distinct = false;  ///< |relative_flow_px| >= CollisionResult::motion_threshold_px
+  int motion = -1;        ///< index into CollisionResult::motions; -1 if not distinct
+};
+
+/// A "cluster of similar optical flow" in the sense of §5.1.3: the distinct X-means clusters whose
+/// relative motions agree within CollisionResult::motion_threshold_px (single linkage). X-means
+/// cuts a small moving object out of thousands of background vectors in several pieces (its
+/// BIC test is lenient on clusters of a few points), so the test of §5.1.3 is made on these
+/// groups: n_i and a_i of the moving thing, not of a piece of it.
+struct FlowMotion {
+  std::vector<int> clusters;   ///< indices into CollisionResult::clusters
+  int n = 0;                   ///< vectors in the whole image (n_i)
+  int a = 0;                   ///< of them inside the window in front of the hand (a_i)
+  double window_fraction = 0;  ///< a_i / n_i
+  Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();       ///< mean image position
+  Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();  ///< mean flow against ego-motion
+  bool collision = false;  ///< a_i / n_i > min_window_fraction and a_i >= min_cluster_vectors
+};
+
+/// Outcome of detectCollision().
+struct CollisionResult {
+  bool collision = false;  ///< vision or F/T fired
+  CollisionSource source = CollisionSource::kNone;
+  bool vision_collision = false;  ///< §5.1.3 test fired (only with kOk)
+  bool ft_collision = false;      ///< wrist force > ft_threshold_n
+  VisionStatus vision_status = VisionStatus::kOk;
+  std::string message;  ///< one line: status, decision, key numbers
+
+  cv::Rect window;             ///< the window in front of the hand, clipped to the image
+  int num_vectors = 0;         ///< usable flow vectors sampled
+  int num_window_vectors = 0;  ///< of them inside the window
+  /// Ego-motion parameters a0..a7 of the quadratic model (header comment) in normalised image
+  /// coordinates x = (u - W/2) / s, y = (v - H/2) / s, s = max(W, H) / 2, flow in px; all
+  /// zero with kDominantCluster.
+  std::array<double, 8> ego_params{};
+  double residual_sigma_px = 0.0;     ///< robust spread sigma_r of the flow about the ego-motion
+  double motion_threshold_px = 0.0;   ///< relative motion a cluster needs to be distinct
+  int k = 0;                          ///< clusters found by X-means
+  std::vector<FlowCluster> clusters;  ///< per cluster, X-means order
+  int dominant_cluster = -1;          ///< the largest cluster
+  std::vector<FlowMotion> motions;    ///< motions distinct from the ego-motion, largest first
+  int colliding_motion = -1;          ///< the motion that fired (most window vectors), or -1
+
+  /// Collision localization (§5.2.1): the jaw whose fingertip is nearest to the colliding
+  /// motion's vectors inside the window (0 thumb, 1 finger; -1 without a vision collision or
+  /// without a visible fingertip).
+  int colliding_jaw = -1;
+  /// Per jaw: distance from its fingertip to the nearest of those vectors [px] (NaN if the
+  /// fingertip is not visible or nothing collided). The decision uses this distance; ties
+  /// (within 0.5 px) go to the jaw nearer to the vectors' centroid.
+  std::array<double, 2> jaw_distance_px{std::numeric_limits<double>::quiet_NaN(),
+                                        std::numeric_limits<double>::quiet_NaN()};
+  /// Per jaw: distance from its fingertip to the centroid of those vectors [px].
+  std::array<double, 2> jaw_centroid_distance_px{std::numeric_limits<double>::quiet_NaN(),
+                                                 std::numeric_limits<double>::quiet_NaN()};
+};
+
+/// The collision check of one frame (§5.1.3 with §5.2.1's localization), fused with the wrist
+/// force. Never throws for a bad frame: empty or mistyped flow, masks of another size, a hand
+/// outside the image, black or static frames are reported in vision_status and message (the F/T
+/// test still runs). Throws nudge::Error only for an invalid config.
+CollisionResult detectCollision(const CollisionInput& input, const CollisionConfig& config = {});
+
+/// Side of the window in front of the hand [px] for an object of largest extent
+/// `object_extent_m` at `depth_m` from a camera of focal length `fx_px` [px] (thesis §5.1.3,
+/// footnote 2: "the size of the object in the image can be estimated from its maximal extent
+/// and the distance to the camera"): fx * extent / depth. Throws nudge::Error unless all three
+/// are finite and > 0.
+double collisionWindowSidePx(double object_extent_m, double depth_m, double fx_px);
+
+/// Short name of a status or source, for messages and JSON ("ok", "no_motion", ..., "vision").
+const char* toString(VisionStatus status);
+const char* toString(CollisionSource source);
+
+}  // namespace nudge::collision

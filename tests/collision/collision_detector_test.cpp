@@ -1,0 +1,575 @@
+// Tests of the visual collision detection of thesis §5.1.3, its F/T fusion and the collision
+// localization of §5.2.1: synthetic flow fields of a moving head camera (translation, rotation
+// plus zoom, an exact pan homography) with seeded noise, with and without a small patch in the
+// window in front of the hand that moves differently; the reported states for bad frames; and
+// an end-to-end check on real DIS/Farneback flow of a rendered textured scene.
+
+#include "nudge/collision/collision_detector.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <cmath>
+#include <functional>
+#include <numbers>
+#include <opencv2/imgproc.hpp>
+
+#include "nudge/collision/optical_flow.hpp"
+#include "nudge/core/check.hpp"
+#include "nudge/core/rng.hpp"
+#include "nudge/sim/textures.hpp"
+
+namespace nudge::collision {
+namespace {
+
+constexpr int kW = 640, kH = 480;
+constexpr double kFx = 579.4;  // the simulated head camera (docs/architecture.md)
+
+using FlowFn = std::function<Eigen::Vector2d(double u, double v)>;
+
+/// Flow field of `fn` with i.i.d. Gaussian noise of `sigma` px per component.
+cv::Mat field(const FlowFn& fn, double sigma, std::uint64_t seed) {
+  Rng rng(seed);
+  cv::Mat flow(kH, kW, CV_32FC2);
+  for (int v = 0; v < kH; ++v) {
+    for (int u = 0; u < kW; ++u) {
+      const Eigen::Vector2d f = fn(u, v);
+      flow.at<cv::Vec2f>(v, u) = cv::Vec2f(static_cast<float>(f.x() + sigma * rng.normal()),
+                                           static_cast<float>(f.y() + sigma * rng.normal()));
+    }
+  }
+  return flow;
+}
+
+/// Ego-motion fields of a head camera.
+FlowFn translation(double dx, double dy) {
+  return [=](double, double) { return Eigen::Vector2d(dx, dy); };
+}
+/// Rotation about the image centre by `deg` and zoom by `zoom` (approach along the view).
+FlowFn rotationZoom(double deg, double zoom) {
+  const double c = std::cos(deg * std::numbers::pi / 180.0),
+               s = std::sin(deg * std::numbers::pi / 180.0);
+  return [=](double u, double v) {
+    const Eigen::Vector2d p(u - 319.5, v - 239.5);
+    const Eigen::Vector2d q = zoom * Eigen::Vector2d(c * p.x() - s * p.y(), s * p.x() + c * p.y());
+    return Eigen::Vector2d(q - p);
+  };
+}
+/// The exact image motion of a camera panning by `pan_deg` and tilting by `tilt_deg`: the
+/// homography K R K^-1 (not a quadratic field; the model approximates it to first order).
+FlowFn panTilt(double pan_deg, double tilt_deg) {
+  const Eigen::Matrix3d k = (Eigen::Matrix3d() << kFx, 0, 319.5, 0, kFx, 239.5, 0, 0, 1).finished();
+  const Eigen::Matrix3d r =
+      (Eigen::AngleAxisd(pan_deg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitY()) *
+       Eigen::AngleAxisd(tilt_deg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitX()))
+          .toRotationMatrix();
+  const Eigen::Matrix3d h = k * r * k.inverse();
+  return [=](double u, double v) {
+    const Eigen::Vector3d q = h * Eigen::Vector3d(u, v, 1.0);
+    return Eigen::Vector2d(q.x() / q.z() - u, q.y() / q.z() - v);
+  };
+}
+
+/// The hand scene: the hand point at (320, 260) moving right in the image, an 8 cm object at
+/// 60 cm (window of 77 px, spanning x 320..397, y 222..298), thumb tip above and finger tip
+/// below the hand point, and the hand and arm (coming from the left) moving with the ego-motion
+/// plus their own motion of (4, 0) px.
+struct HandScene {
+  Eigen::Vector2d hand{320.0, 260.0};
+  Eigen::Vector2d motion{1.0, 0.0};
+  std::array<Eigen::Vector2d, 2> tips{Eigen::Vector2d(322.0, 238.0), Eigen::Vector2d(322.0, 282.0)};
+  cv::Rect arm{150, 236, 175, 48};  // forearm and palm up to the hand point
+  cv::Rect thumb{316, 230, 14, 14}, finger{316, 276, 14, 14};
+  cv::Mat mask = cv::Mat::zeros(kH, kW, CV_8UC1);
+  HandScene() {
+    for (const cv::Rect& r : {arm, thumb, finger}) mask(r).setTo(255);
+  }
+  /// Paints the hand's own motion (ego + (4, 0)) into `flow`: what the ignore mask must hide.
+  void paintHand(cv::Mat& flow) const {
+    for (int v = 0; v < kH; ++v)
+      for (int u = 0; u < kW; ++u)
+        if (mask.at<unsigned char>(v, u)) flow.at<cv::Vec2f>(v, u) += cv::Vec2f(4.0f, 0.0f);
+  }
+  CollisionInput input(const cv::Mat& flow) const {
+    CollisionInput in;
+    in.flow = flow;
+    in.ignore_mask = mask;
+    in.hand_px = hand;
+    in.hand_motion_px = 30.0 * motion;
+    in.window_side_px = collisionWindowSidePx(0.08, 0.6, kFx);
+    in.jaw_tips_px = tips;
+    return in;
+  }
+};
+
+/// Adds `delta` to the flow inside `patch` (an object pushed by the hand).
+void movePatch(cv::Mat& flow, const cv::Rect& patch, const Eigen::Vector2d& delta) {
+  cv::Mat roi = flow(patch);
+  roi += cv::Scalar(delta.x(), delta.y());
+}
+
+struct EgoCase {
+  const char* name;
+  FlowFn fn;
+};
+
+std::vector<EgoCase> egoCases() {
+  return {{"translation", translation(3.0, -2.0)},
+          {"rotation_zoom", rotationZoom(0.4, 1.015)},
+          {"pan_tilt", panTilt(1.0, -0.6)},
+          {"static", translation(0.0, 0.0)}};
+}
+
+// Pure ego-motion (with the hand's own motion under the ignore mask) never fires, for every
+// field, noise level and seed; the test runs and reports kOk.
+TEST(CollisionDetector, PureEgoMotionDoesNotFire) {
+  const HandScene scene;
+  for (const EgoCase& ego : egoCases()) {
+    for (double noise : {0.1, 0.3, 0.6}) {
+      for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+        cv::Mat flow = field(ego.fn, noise, seed);
+        scene.paintHand(flow);
+        const CollisionResult r = detectCollision(scene.input(flow));
+        EXPECT_EQ(r.vision_status, VisionStatus::kOk) << ego.name << ": " << r.message;
+        EXPECT_FALSE(r.vision_collision) << ego.name << " noise " << noise << ": " << r.message;
+        EXPECT_FALSE(r.collision);
+        EXPECT_EQ(r.source, CollisionSource::kNone);
+        EXPECT_EQ(r.colliding_jaw, -1);
+        // The ego-motion model explains the field: the residual spread is the noise's (the
+        // Rayleigh-median estimate of sigma), floored at 0.15 px.
+        EXPECT_NEAR(r.residual_sigma_px, std::max(0.15, noise), 0.05 + 0.15 * noise) << ego.name;
+      }
+    }
+  }
+}
+
+// Without the ignore mask the hand's own motion (4 px more than the background, right at the
+// window) would be a distinct cluster inside the window — the reason §5.1.3 masks hand and arm.
+TEST(CollisionDetector, HandMotionWithoutMaskFires) {
+  HandScene scene;  // with jaws of 30x24 px reaching into the window
+  scene.thumb = cv::Rect(316, 222, 30, 24);
+  scene.finger = cv::Rect(316, 276, 30, 24);
+  for (const cv::Rect& r : {scene.thumb, scene.finger}) scene.mask(r).setTo(255);
+  cv::Mat flow = field(translation(3.0, -2.0), 0.2, 4);
+  // Only the jaws move; the arm moves with the background.
+  movePatch(flow, scene.thumb, {4.0, 0.0});
+  movePatch(flow, scene.finger, {4.0, 0.0});
+  CollisionInput in = scene.input(flow);
+  const CollisionResult masked = detectCollision(in);
+  EXPECT_EQ(masked.vision_status, VisionStatus::kOk);
+  EXPECT_FALSE(masked.vision_collision) << masked.message;
+  in.ignore_mask = cv::Mat();
+  const CollisionResult bare = detectCollision(in);
+  EXPECT_TRUE(bare.vision_collision) << bare.message;
+}
+
+struct PatchCase {
+  cv::Rect patch;
+  int jaw;
+};
+
+// A small patch in the window moving differently from the ego-motion fires, for every ego field
+// and relative motion from 1.5 px (7.5 noise sigmas; the detector's limit is ~7) to 5 px, and
+// the nearest jaw is the one whose fingertip the patch touches (§5.2.1): the thumb above the
+// hand point, the finger below it.
+TEST(CollisionDetector, PatchInWindowFiresAndLocalizesJaw) {
+  const HandScene scene;
+  const PatchCase patches[] = {{cv::Rect(332, 222, 44, 28), 0},   // against the thumb
+                               {cv::Rect(332, 270, 44, 28), 1}};  // against the finger
+  const Eigen::Vector2d deltas[] = {{1.2, -0.9}, {2.0, 1.5}, {-1.5, -4.0}, {5.0, 0.0}};
+  std::uint64_t seed = 10;
+  for (const EgoCase& ego : egoCases()) {
+    for (const PatchCase& pc : patches) {
+      for (const Eigen::Vector2d& d : deltas) {
+        cv::Mat flow = field(ego.fn, 0.2, ++seed);
+        scene.paintHand(flow);
+        movePatch(flow, pc.patch, d);
+        const CollisionResult r = detectCollision(scene.input(flow));
+        ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+        EXPECT_TRUE(r.vision_collision)
+            << ego.name << " delta " << d.transpose() << ": " << r.message;
+        if (!r.vision_collision) continue;
+        EXPECT_EQ(r.source, CollisionSource::kVision);
+        const FlowMotion& c = r.motions[static_cast<size_t>(r.colliding_motion)];
+        EXPECT_GT(c.window_fraction, 0.5);
+        // The motion is the patch: its relative flow is the patch's, its centroid in it.
+        EXPECT_NEAR(c.relative_flow_px.x(), d.x(), 0.25) << ego.name;
+        EXPECT_NEAR(c.relative_flow_px.y(), d.y(), 0.25) << ego.name;
+        EXPECT_TRUE(pc.patch.contains(
+            cv::Point(static_cast<int>(c.centroid_px.x()), static_cast<int>(c.centroid_px.y()))));
+        EXPECT_EQ(r.colliding_jaw, pc.jaw) << ego.name << ": " << r.message;
+        EXPECT_LT(r.jaw_distance_px[pc.jaw], r.jaw_distance_px[1 - pc.jaw]);
+        // The patch touches that fingertip: its nearest usable vector is within the dilated
+        // mask (6 px) plus one grid step (8 px) and the grid's offset.
+        EXPECT_LT(r.jaw_distance_px[pc.jaw], 24.0);
+      }
+    }
+  }
+}
+
+// The same patch outside the window (a moving thing elsewhere in the view) does not fire: most
+// of its vectors are outside the window (a_i / n_i ~ 0).
+TEST(CollisionDetector, PatchOutsideWindowDoesNotFire) {
+  const HandScene scene;
+  for (const EgoCase& ego : egoCases()) {
+    cv::Mat flow = field(ego.fn, 0.2, 31);
+    scene.paintHand(flow);
+    movePatch(flow, cv::Rect(60, 60, 60, 50), {3.0, 2.0});
+    movePatch(flow, cv::Rect(500, 380, 60, 50), {-2.0, 2.5});
+    const CollisionResult r = detectCollision(scene.input(flow));
+    EXPECT_EQ(r.vision_status, VisionStatus::kOk);
+    EXPECT_FALSE(r.vision_collision) << ego.name << ": " << r.message;
+  }
+}
+
+// An object larger than the window that moves as a whole (a_i / n_i < 0.5) is not a collision
+// under §5.1.3's rule; the same object within the window is.
+TEST(CollisionDetector, WindowFractionRule) {
+  const HandScene scene;
+  cv::Mat flow = field(translation(2.0, 1.0), 0.2, 41);
+  movePatch(flow, cv::Rect(330, 120, 260, 300), {3.0, 0.0});  // mostly outside the window
+  EXPECT_FALSE(detectCollision(scene.input(flow)).vision_collision);
+  flow = field(translation(2.0, 1.0), 0.2, 42);
+  movePatch(flow, cv::Rect(332, 230, 60, 60), {3.0, 0.0});
+  EXPECT_TRUE(detectCollision(scene.input(flow)).vision_collision);
+}
+
+// Relative motion below the distinctness threshold (0.75 px) does not fire; sigma_r sets it
+// higher on noisy flow.
+TEST(CollisionDetector, SubThresholdMotionDoesNotFire) {
+  const HandScene scene;
+  cv::Mat flow = field(translation(3.0, -2.0), 0.1, 51);
+  movePatch(flow, cv::Rect(332, 230, 44, 44), {0.4, 0.3});
+  const CollisionResult r = detectCollision(scene.input(flow));
+  EXPECT_FALSE(r.vision_collision) << r.message;
+  EXPECT_DOUBLE_EQ(r.motion_threshold_px, 0.75);
+  flow = field(translation(3.0, -2.0), 0.5, 52);
+  const CollisionResult noisy = detectCollision(scene.input(flow));
+  EXPECT_NEAR(noisy.motion_threshold_px, 3.0 * 0.5, 0.15);
+}
+
+// A textured, motionless object in the window on an untextured table: with the texture mask
+// its vectors are an island that X-means makes a cluster of its own, entirely inside the window
+// (a_i / n_i = 1) but with the ego-motion's flow. It must not fire — and does when the
+// distinctness test is switched off, which shows that test is what stops it.
+TEST(CollisionDetector, StaticTexturedIslandInWindowDoesNotFire) {
+  const HandScene scene;
+  cv::Mat valid = cv::Mat::zeros(kH, kW, CV_8UC1);
+  valid(cv::Rect(0, 0, kW, 110)).setTo(255);   // the textured wall
+  valid(cv::Rect(0, 430, kW, 50)).setTo(255);  // the table's near edge
+  valid(cv::Rect(0, 0, 60, kH)).setTo(255);
+  valid(cv::Rect(580, 0, 60, kH)).setTo(255);
+  valid(cv::Rect(336, 232, 48, 48)).setTo(255);  // the object in the window
+  CollisionConfig no_distinctness;
+  no_distinctness.min_relative_motion_px = 0.0;
+  no_distinctness.min_relative_motion_sigma = 0.0;
+  std::uint64_t seed = 300;
+  for (const EgoCase& ego : egoCases()) {
+    CollisionInput in = scene.input(field(ego.fn, 0.2, ++seed));
+    in.valid_mask = valid;
+    const CollisionResult r = detectCollision(in);
+    EXPECT_EQ(r.vision_status, VisionStatus::kOk);
+    EXPECT_FALSE(r.vision_collision) << ego.name << ": " << r.message;
+    // Of the island's 36 vectors, clusters entirely in the window (a_i / n_i = 1) with enough
+    // vectors to fire are formed, moving with the ego-motion.
+    int island = 0;
+    for (const FlowCluster& c : r.clusters) {
+      if (c.a != c.n || c.n < 6) continue;
+      island += c.n;
+      EXPECT_LT(c.relative_flow_px.norm(), 0.3) << ego.name;
+      EXPECT_FALSE(c.distinct);
+    }
+    EXPECT_GE(island, 12) << ego.name;
+    EXPECT_TRUE(detectCollision(in, no_distinctness).vision_collision) << ego.name;
+  }
+}
+
+// Under rotation and zoom the thesis's reading (no ego-motion model) sees flow that varies over
+// the image as spread: its threshold grows several-fold and a 3 px push goes unseen, while the
+// quadratic model explains the field and keeps the 0.75 px threshold.
+TEST(CollisionDetector, DominantClusterGoesBlindUnderZoom) {
+  const HandScene scene;
+  cv::Mat flow = field(rotationZoom(0.4, 1.015), 0.2, 65);
+  scene.paintHand(flow);
+  movePatch(flow, cv::Rect(332, 222, 44, 28), {3.0, 0.0});
+  CollisionConfig dominant;
+  dominant.ego_motion = EgoMotionModel::kDominantCluster;
+  const CollisionResult rd = detectCollision(scene.input(flow), dominant);
+  const CollisionResult rq = detectCollision(scene.input(flow));
+  EXPECT_GT(rd.motion_threshold_px, 3.0) << rd.message;
+  EXPECT_FALSE(rd.vision_collision) << rd.message;
+  EXPECT_DOUBLE_EQ(rq.motion_threshold_px, 0.75);
+  EXPECT_TRUE(rq.vision_collision) << rq.message;
+}
+
+// The thesis's reading (largest cluster = ego-motion) works for a translating camera.
+TEST(CollisionDetector, DominantClusterModelOnTranslation) {
+  const HandScene scene;
+  CollisionConfig config;
+  config.ego_motion = EgoMotionModel::kDominantCluster;
+  cv::Mat flow = field(translation(3.0, -2.0), 0.2, 61);
+  scene.paintHand(flow);
+  CollisionResult r = detectCollision(scene.input(flow), config);
+  EXPECT_EQ(r.vision_status, VisionStatus::kOk);
+  EXPECT_FALSE(r.vision_collision) << r.message;
+  for (double a : r.ego_params) EXPECT_EQ(a, 0.0);
+  movePatch(flow, cv::Rect(332, 222, 44, 28), {2.0, 1.0});
+  r = detectCollision(scene.input(flow), config);
+  EXPECT_TRUE(r.vision_collision) << r.message;
+  EXPECT_EQ(r.colliding_jaw, 0);
+}
+
+// The quadratic ego-model recovers a pure translation exactly (a0 = dx, a3 = dy, the rest 0).
+TEST(CollisionDetector, EgoModelParameters) {
+  const HandScene scene;
+  const cv::Mat flow = field(translation(3.0, -2.0), 0.0, 1);
+  const CollisionResult r = detectCollision(scene.input(flow));
+  EXPECT_NEAR(r.ego_params[0], 3.0, 1e-6);
+  EXPECT_NEAR(r.ego_params[3], -2.0, 1e-6);
+  for (int i : {1, 2, 4, 5, 6, 7}) EXPECT_NEAR(r.ego_params[static_cast<size_t>(i)], 0.0, 1e-6);
+  EXPECT_DOUBLE_EQ(r.residual_sigma_px, 0.15);  // the floor: the field is noise-free
+  EXPECT_FALSE(r.vision_collision);
+}
+
+// F/T fusion: either sensor fires => collision, and the source says which.
+TEST(CollisionDetector, ForceTorqueFusion) {
+  const HandScene scene;
+  cv::Mat still = field(translation(1.0, 0.5), 0.2, 71);
+  cv::Mat pushed = still.clone();
+  movePatch(pushed, cv::Rect(332, 222, 44, 28), {2.0, 1.0});
+  CollisionInput in = scene.input(still);
+  EXPECT_EQ(detectCollision(in).source, CollisionSource::kNone);  // no sensor reading
+  in.wrist_force_n = 1.0;
+  EXPECT_EQ(detectCollision(in).source, CollisionSource::kNone);
+  in.wrist_force_n = 10.0;
+  CollisionResult r = detectCollision(in);
+  EXPECT_TRUE(r.collision);
+  EXPECT_TRUE(r.ft_collision);
+  EXPECT_FALSE(r.vision_collision);
+  EXPECT_EQ(r.source, CollisionSource::kForceTorque);
+  EXPECT_EQ(r.colliding_jaw, -1);  // the F/T sensor does not say which jaw
+  in.flow = pushed;
+  EXPECT_EQ(detectCollision(in).source, CollisionSource::kBoth);
+  in.wrist_force_n = 2.0;
+  EXPECT_EQ(detectCollision(in).source, CollisionSource::kVision);
+  in.wrist_force_n = std::nan("");
+  r = detectCollision(in);
+  EXPECT_EQ(r.source, CollisionSource::kVision);
+  EXPECT_NE(r.message.find("not finite"), std::string::npos) << r.message;
+}
+
+// Bad frames give a reported state, never a throw; the F/T test still decides.
+TEST(CollisionDetector, ReportedStates) {
+  const HandScene scene;
+  const cv::Mat good = field(translation(2.0, 1.0), 0.2, 81);
+  auto expectState = [&](CollisionInput in, VisionStatus status, const char* what) {
+    in.wrist_force_n = 10.0;
+    CollisionResult r;
+    ASSERT_NO_THROW(r = detectCollision(in)) << what;
+    EXPECT_EQ(r.vision_status, status) << what << ": " << r.message;
+    EXPECT_FALSE(r.vision_collision) << what;
+    EXPECT_EQ(r.source, CollisionSource::kForceTorque) << what;
+    EXPECT_FALSE(r.message.empty());
+    EXPECT_EQ(r.message.find('\n'), std::string::npos);
+    in.wrist_force_n.reset();
+    EXPECT_EQ(detectCollision(in).source, CollisionSource::kNone) << what;
+  };
+  CollisionInput in = scene.input(good);
+
+  CollisionInput empty = in;
+  empty.flow = cv::Mat();
+  expectState(empty, VisionStatus::kInvalidInput, "empty flow");
+  CollisionInput one_channel = in;
+  one_channel.flow = cv::Mat(kH, kW, CV_32FC1, cv::Scalar(0));
+  expectState(one_channel, VisionStatus::kInvalidInput, "CV_32FC1 flow");
+  CollisionInput other_size = in;  // a frame of another size than its mask
+  cv::resize(good, other_size.flow, cv::Size(320, 240));
+  expectState(other_size, VisionStatus::kInvalidInput, "flow 320x240, mask 640x480");
+  CollisionInput bad_valid = in;
+  bad_valid.valid_mask = cv::Mat(kH, kW, CV_32FC1, cv::Scalar(1));
+  expectState(bad_valid, VisionStatus::kInvalidInput, "valid mask CV_32FC1");
+  CollisionInput no_window = in;
+  no_window.window_side_px = 0.0;
+  expectState(no_window, VisionStatus::kInvalidInput, "window side 0");
+  no_window.window_side_px = std::nan("");
+  expectState(no_window, VisionStatus::kInvalidInput, "window side NaN");
+
+  CollisionInput zero = in;
+  zero.flow = cv::Mat(kH, kW, CV_32FC2, cv::Scalar(0, 0));
+  expectState(zero, VisionStatus::kNoMotion, "all-zero flow");
+
+  CollisionInput black = in;  // a black frame: its flow is zero and no pixel has texture
+  black.flow = cv::Mat(kH, kW, CV_32FC2, cv::Scalar(0, 0));
+  black.valid_mask = cv::Mat::zeros(kH, kW, CV_8UC1);
+  expectState(black, VisionStatus::kTooFewVectors, "black frame");
+  CollisionInput nan_flow = in;
+  nan_flow.flow = cv::Mat(kH, kW, CV_32FC2, cv::Scalar(std::nan(""), 0));
+  expectState(nan_flow, VisionStatus::kTooFewVectors, "NaN flow");
+  CollisionInput covered = in;  // the hand fills the window
+  covered.ignore_mask = cv::Mat::zeros(kH, kW, CV_8UC1);
+  covered.ignore_mask(cv::Rect(300, 200, 120, 120)).setTo(255);
+  expectState(covered, VisionStatus::kTooFewVectors, "window covered by the hand");
+
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(-50, 100), Eigen::Vector2d(700, 100),
+                                   Eigen::Vector2d(300, 480), Eigen::Vector2d(std::nan(""), 1)}) {
+    CollisionInput away = in;
+    away.hand_px = p;
+    expectState(away, VisionStatus::kHandNotInView, "hand outside the image");
+  }
+
+  // A flow field of another size without masks is fine: the detector works at any resolution.
+  CollisionInput small;
+  cv::resize(good, small.flow, cv::Size(320, 240));
+  small.hand_px = {160, 130};
+  small.window_side_px = 40;
+  EXPECT_EQ(detectCollision(small).vision_status, VisionStatus::kOk);
+}
+
+// No hand motion direction (approach along the line of sight): the window is centred on the hand.
+TEST(CollisionDetector, WindowPlacement) {
+  const HandScene scene;
+  const cv::Mat flow = field(translation(1.0, 1.0), 0.2, 91);
+  CollisionInput in = scene.input(flow);
+  const int side = static_cast<int>(std::floor(in.window_side_px));
+  CollisionResult r = detectCollision(in);
+  EXPECT_NEAR(r.window.x, 320, 1);  // centre 320 + 0.5 * 77 = 358.6, left edge 320.1
+  EXPECT_NEAR(r.window.y, 260 - in.window_side_px / 2, 1);
+  EXPECT_NEAR(r.window.width, side, 1);
+  in.hand_motion_px = {0.3, -0.2};
+  r = detectCollision(in);
+  EXPECT_NEAR(r.window.x + r.window.width / 2.0, 320, 1);
+  EXPECT_NEAR(r.window.y + r.window.height / 2.0, 260, 1);
+  in.hand_motion_px = {0.0, -50.0};  // hand moving up in the image
+  r = detectCollision(in);
+  EXPECT_NEAR(r.window.y + r.window.height, 261, 1.5);
+  in.hand_px = {5.0, 5.0};  // near the corner: clipped
+  in.hand_motion_px = {-10.0, -10.0};
+  r = detectCollision(in);
+  EXPECT_EQ(r.window.x, 0);
+  EXPECT_EQ(r.window.y, 0);
+  EXPECT_LT(r.window.width, side / 2);
+}
+
+// Jaw tips not visible: no jaw is named, or the visible one.
+TEST(CollisionDetector, LocalizationWithHiddenJaw) {
+  HandScene scene;
+  cv::Mat flow = field(translation(2.0, 1.0), 0.2, 95);
+  movePatch(flow, cv::Rect(332, 270, 44, 28), {2.0, -1.0});
+  CollisionInput in = scene.input(flow);
+  in.jaw_tips_px[1] = Eigen::Vector2d::Constant(std::nan(""));
+  CollisionResult r = detectCollision(in);
+  ASSERT_TRUE(r.vision_collision) << r.message;
+  EXPECT_EQ(r.colliding_jaw, 0);  // only the thumb is visible
+  EXPECT_TRUE(std::isnan(r.jaw_distance_px[1]));
+  in.jaw_tips_px[0] = Eigen::Vector2d::Constant(std::nan(""));
+  r = detectCollision(in);
+  ASSERT_TRUE(r.vision_collision);
+  EXPECT_EQ(r.colliding_jaw, -1);
+}
+
+TEST(CollisionDetector, WindowSideFromObjectSize) {
+  EXPECT_NEAR(collisionWindowSidePx(0.08, 0.6, kFx), 77.2533, 1e-3);
+  EXPECT_NEAR(collisionWindowSidePx(0.05, 1.0, 500.0), 25.0, 1e-12);
+  EXPECT_THROW(collisionWindowSidePx(0.0, 0.6, kFx), Error);
+  EXPECT_THROW(collisionWindowSidePx(0.08, -1.0, kFx), Error);
+  EXPECT_THROW(collisionWindowSidePx(0.08, 0.6, std::nan("")), Error);
+}
+
+TEST(CollisionDetector, InvalidConfigThrows) {
+  const HandScene scene;
+  const CollisionInput in = scene.input(field(translation(1.0, 0.0), 0.2, 99));
+  auto expectField = [&](const CollisionConfig& config, const char* name) {
+    try {
+      detectCollision(in, config);
+      ADD_FAILURE() << "expected nudge::Error naming " << name;
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(name), std::string::npos) << e.what();
+    }
+  };
+  CollisionConfig c;
+  c.grid_stride_px = 0;
+  expectField(c, "grid_stride_px");
+  c = {};
+  c.min_window_fraction = 1.0;
+  expectField(c, "min_window_fraction");
+  c = {};
+  c.flow_noise_floor_px = 0.0;
+  expectField(c, "flow_noise_floor_px");
+  c = {};
+  c.xmeans.k_max = 0;
+  expectField(c, "xmeans");
+  c = {};
+  c.ft_threshold_n = -1.0;
+  expectField(c, "ft_threshold_n");
+}
+
+// ---- End to end: real optical flow of a rendered scene -------------------------------------
+
+/// A rendered textured scene pair: a wall/table background (the simulator's textures) moved by
+/// the head's ego-motion `ego` (integer px), a 60x44 px object (a 6 cm object at 60 cm) in front
+/// of the hand's thumb moved by ego + `push`, and camera noise of 2.5 levels.
+struct RenderedPair {
+  cv::Mat prev, next;
+};
+RenderedPair renderPair(cv::Point ego, cv::Point push, std::uint64_t seed) {
+  Rng rng(seed);
+  const cv::Mat table = sim::makeTableTexture(sim::TableTexture::kSpeckledLaminate, rng, 1024);
+  const cv::Mat wall = sim::makeBackgroundTexture(rng, 1024);
+  // A gingham cloth crop: checks of 10-18 px, a printed pattern of realistic scale.
+  const cv::Mat object =
+      sim::makeTableTexture(sim::TableTexture::kGingham, rng, 256)(cv::Rect(0, 0, 60, 44)).clone();
+  // The background canvas, larger than the frame so that the ego-shift invents no border.
+  cv::Mat canvas(kH + 64, kW + 64, CV_8UC3);
+  wall(cv::Rect(0, 0, canvas.cols, 200)).copyTo(canvas(cv::Rect(0, 0, canvas.cols, 200)));
+  table(cv::Rect(0, 0, canvas.cols, canvas.rows - 200))
+      .copyTo(canvas(cv::Rect(0, 200, canvas.cols, canvas.rows - 200)));
+  const cv::Point obj_prev(332, 220);
+  auto frame = [&](cv::Point shift, cv::Point obj_at, std::uint64_t noise_seed) {
+    cv::Mat f = canvas(cv::Rect(32 - shift.x, 32 - shift.y, kW, kH)).clone();
+    object.copyTo(f(cv::Rect(obj_at.x, obj_at.y, object.cols, object.rows)));
+    Rng n(noise_seed);
+    for (size_t i = 0; i < f.total() * 3; ++i)
+      f.data[i] = cv::saturate_cast<unsigned char>(std::lround(f.data[i] + 2.5 * n.normal()));
+    return f;
+  };
+  return {frame({0, 0}, obj_prev, seed + 1), frame(ego, obj_prev + ego + push, seed + 2)};
+}
+
+class EndToEnd : public ::testing::TestWithParam<FlowMethod> {};
+
+// DIS or Farneback flow of the rendered pair, texture mask and hand mask as the monitor would
+// pass them: the pushed object fires and the thumb is named; without the push nothing fires.
+TEST_P(EndToEnd, RenderedSceneWithPush) {
+  FlowConfig flow_config;
+  flow_config.method = GetParam();
+  OpticalFlow estimator(flow_config);
+  HandScene scene;
+  for (std::uint64_t seed : {1, 2, 3, 4}) {
+    for (bool pushed : {false, true}) {
+      const RenderedPair pair =
+          renderPair({3, 1}, pushed ? cv::Point(3, -2) : cv::Point(0, 0), seed);
+      const FlowResult flow = estimator.compute(pair.prev, pair.next);
+      CollisionInput in = scene.input(flow.flow);
+      in.valid_mask = flow.valid;
+      const CollisionResult r = detectCollision(in);
+      ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+      EXPECT_EQ(r.vision_collision, pushed) << "seed " << seed << ": " << r.message;
+      if (pushed && r.vision_collision) {
+        EXPECT_EQ(r.colliding_jaw, 0) << r.message;
+        const FlowMotion& c = r.motions[static_cast<size_t>(r.colliding_motion)];
+        EXPECT_NEAR(c.relative_flow_px.x(), 3.0, 0.6);
+        EXPECT_NEAR(c.relative_flow_px.y(), -2.0, 0.6);
+      }
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Methods, EndToEnd,
+                         ::testing::Values(FlowMethod::kDis, FlowMethod::kFarneback),
+                         [](const auto& param_info) {
+                           return std::string(param_info.param == FlowMethod::kDis ? "Dis"
+                                                                                   : "Farneback");
+                         });
+
+}  // namespace
+}  // namespace nudge::collision
