@@ -155,8 +155,8 @@ ObjectShapeResult gtMaskObject(const ShapeEvalConfig& config, const std::vector<
   scene.count = static_cast<int>(ids.size());  // the procedural set is generated with this count
   // Neighbours drawn by the scene's seed from the other objects of the set.
   std::vector<std::string> others;
-  for (const auto& id : ids)
-    if (id != out.id) others.push_back(id);
+  for (const auto& other : ids)
+    if (other != out.id) others.push_back(other);
   Rng rng(out.seed * 7919 + 13);
   for (int i = 0; i < config.neighbours && !others.empty(); ++i) {
     const auto j = static_cast<std::size_t>(rng.index(others.size()));

@@ -42,6 +42,7 @@ std::string SymmetryCompletionConfig::validate() const {
     e << "mask_close_cells = " << mask_close_cells << " must be in [0, 20]; ";
   positive("depth_tolerance_m", depth_tolerance_m);
   non_negative("consistent_score", consistent_score);
+  non_negative("behind_score", behind_score);
   non_negative("violation_weight_per_m", violation_weight_per_m);
   non_negative("below_weight_per_m", below_weight_per_m);
   positive("max_violation_m", max_violation_m);
@@ -179,12 +180,14 @@ class Visibility {
   /// surface, lies behind it, or is hidden behind something nearer), > 0 if the camera would have
   /// seen it where it saw something else (in front of the object, or beside it with the scene
   /// behind visible), < 0 if the view does not see that place (outside the image).
-  float contradiction(const Eigen::Vector3f& p_R, float tolerance_m) const {
+  /// `coincides` (if given) is set when the point lies on the object's own surface in this view.
+  float contradiction(const Eigen::Vector3f& p_R, float tolerance_m, bool* coincides = nullptr) const {
     int cell = 0;
     float z = 0.0f;
     if (!cellOf(p_R, &cell, &z)) return -1.0f;
     if (mask_.data[cell]) {
       const float zb = zbuf_.ptr<float>()[cell];
+      if (coincides && std::abs(z - zb) <= tolerance_m) *coincides = true;
       return z < zb - tolerance_m ? zb - z : 0.0f;
     }
     const float observed = observed_.ptr<float>()[cell];
@@ -326,9 +329,10 @@ Prepared prepare(const CompletionInput& input, const SymmetryCompletionConfig& c
 /// Largest contradiction of `p` over the views (0 if consistent with all that see it, < 0 if no
 /// view sees it).
 float contradiction(const std::vector<Visibility>& views, const Eigen::Vector3f& p,
-                    float tolerance_m) {
+                    float tolerance_m, bool* coincides = nullptr) {
   float worst = -1.0f;
-  for (const Visibility& view : views) worst = std::max(worst, view.contradiction(p, tolerance_m));
+  for (const Visibility& view : views)
+    worst = std::max(worst, view.contradiction(p, tolerance_m, coincides));
   return worst;
 }
 
@@ -347,11 +351,12 @@ double rate(const Prepared& prepared, const Plane& support, const Eigen::Vector3
       sum -= config.below_weight_per_m * std::min(-height, cap);
       continue;
     }
-    const float off = contradiction(prepared.views, mirrored, tolerance);
+    bool coincides = false;
+    const float off = contradiction(prepared.views, mirrored, tolerance, &coincides);
     if (off > 0.0f)  // category 3: in front of or beside the original points
       sum -= config.violation_weight_per_m * std::min(off, cap);
-    else if (off == 0.0f)  // categories 1 and 2: coincides or behind
-      sum += config.consistent_score;
+    else if (off == 0.0f)  // category 1 (coincides) or 2 (behind)
+      sum += coincides ? config.consistent_score : config.behind_score;
   }
   return prepared.rating_points.empty() ? 0.0
                                          : sum / static_cast<double>(prepared.rating_points.size());

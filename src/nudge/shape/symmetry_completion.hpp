@@ -124,6 +124,11 @@ struct SymmetryCompletionConfig {
   /// max_violation_m so that one stray point cannot outweigh the rest. 100 / m: a point 1 cm off
   /// costs as much as one consistent point gains.
   double consistent_score = 1.0;
+  /// What a point behind the original points (or hidden by a nearer surface) adds. The thesis
+  /// gives it consistent_score's weight, and so does nudge: 0.5 (preferring planes whose images
+  /// overlap the seen surface) measured worse on the YCB gt-mask evaluation, silhouette IoU
+  /// 0.827 / 0.831 against 0.848 / 0.854 on seeds 1 / 21.
+  double behind_score = 1.0;
   double violation_weight_per_m = 100.0;
   double below_weight_per_m = 100.0;
   double max_violation_m = 0.05;
