@@ -17,6 +17,9 @@
 #include "nudge/eval/shape_eval.hpp"
 
 namespace nudge::cli {
+
+Run registerEvalCollision(CLI::App& eval);  // collision_eval_command.cpp
+
 namespace {
 
 namespace fs = std::filesystem;
@@ -269,7 +272,8 @@ Run registerEval(CLI::App& app) {
   eval->require_subcommand(1);
   // One entry per evaluation; add new ones here.
   std::vector<std::pair<CLI::App*, Run>> runs;
-  for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation, registerEvalShape}) {
+  for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation, registerEvalShape,
+                                 registerEvalCollision}) {
     Run run = add(*eval);
     runs.emplace_back(eval->get_subcommands({}).back(), std::move(run));
   }
