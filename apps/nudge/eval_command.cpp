@@ -19,6 +19,7 @@
 namespace nudge::cli {
 
 Run registerEvalCollision(CLI::App& eval);  // collision_eval_command.cpp
+Run registerEvalRecognition(CLI::App& eval);  // recognition_command.cpp
 
 namespace {
 
@@ -273,7 +274,7 @@ Run registerEval(CLI::App& app) {
   // One entry per evaluation; add new ones here.
   std::vector<std::pair<CLI::App*, Run>> runs;
   for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation, registerEvalShape,
-                                 registerEvalCollision}) {
+                                 registerEvalCollision, registerEvalRecognition}) {
     Run run = add(*eval);
     runs.emplace_back(eval->get_subcommands({}).back(), std::move(run));
   }

@@ -1,0 +1,172 @@
+#include "nudge/recognition/localizer.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "nudge/core/check.hpp"
+#include "nudge/segmentation/verification.hpp"
+
+namespace nudge {
+
+std::string LocalizerConfig::validate() const {
+  std::ostringstream e;
+  if (std::string c = cloud.validate(); !c.empty())
+    e << "cloud." << c;
+  else if (std::string s = search.validate(); !s.empty())
+    e << "search." << s;
+  else if (!(max_match_distance_m > 0.0))
+    e << "max_match_distance_m = " << max_match_distance_m << " must be > 0";
+  else if (!(match_brightness_distance_m >= 0.0))
+    e << "match_brightness_distance_m = " << match_brightness_distance_m << " must be >= 0";
+  else if (!(occlusion_margin_m > 0.0))
+    e << "occlusion_margin_m = " << occlusion_margin_m << " must be > 0";
+  else if (!(min_visible_fraction >= 0.0 && min_visible_fraction <= 1.0))
+    e << "min_visible_fraction = " << min_visible_fraction << " must be in [0, 1]";
+  else if (!(accept_max_error_m >= 0.0))
+    e << "accept_max_error_m = " << accept_max_error_m << " must be >= 0";
+  else if (max_view_points < min_view_points)
+    e << "max_view_points = " << max_view_points << " must be >= min_view_points ("
+      << min_view_points << ")";
+  else if (min_view_points < 3)
+    e << "min_view_points = " << min_view_points << " must be >= 3";
+  return e.str();
+}
+
+LocalizationScene::LocalizationScene(const RgbdFrame& frame, const LocalizerConfig& config) {
+  const std::string err = config.validate();
+  NUDGE_CHECK(err.empty(), "LocalizerConfig: ", err);
+  cloud_ = makeOrganizedCloud(frame, config.cloud);
+  target_ = std::make_unique<ColoredIcpTarget>(cloud_.cloud, config.search.icp);
+  tree_ = std::make_unique<KdTree3f>(cloud_.cloud.points_W);
+  // Camera-frame depth per grid cell, for the occlusion test of matchError().
+  depth_.assign(static_cast<std::size_t>(cloud_.width) * cloud_.height, 0.0f);
+  const Eigen::Isometry3f X_CW = cloud_.X_WC.inverse().cast<float>();
+  for (std::size_t k = 0; k < depth_.size(); ++k)
+    if (cloud_.index[k] >= 0) depth_[k] = (X_CW * cloud_.cloud.points_W[cloud_.index[k]]).z();
+}
+
+double matchError(const PointCloud& points_W, const LocalizationScene& scene,
+                  const LocalizerConfig& config, double* visible_fraction) {
+  const std::size_t n = points_W.size();
+  if (visible_fraction) *visible_fraction = 0.0;
+  if (n == 0 || scene.cloud().cloud.empty()) return config.max_match_distance_m;
+  const OrganizedCloud& oc = scene.cloud();
+  VerificationConfig match_config;
+  match_config.color_distance_m = config.search.icp.color_distance_m;
+  match_config.brightness_distance_m = config.match_brightness_distance_m;
+  const std::vector<PointMatch> m =
+      matchToScene(points_W, oc.cloud, scene.tree(), config.max_match_distance_m, match_config,
+                   config.search.num_threads);
+  const Eigen::Isometry3d X_CW = oc.X_WC.inverse();
+  double cost = 0.0;
+  std::size_t counted = 0;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p_C = X_CW * points_W.points_W[i].cast<double>();
+    const auto uv = oc.camera.project(p_C);
+    if (!uv || !oc.camera.contains(*uv)) continue;  // outside the new image: unknown
+    const int col = std::clamp(static_cast<int>(std::lround(uv->x() / oc.stride)), 0, oc.width - 1);
+    const int row =
+        std::clamp(static_cast<int>(std::lround(uv->y() / oc.stride)), 0, oc.height - 1);
+    const double z_scene = scene.depthAt(col, row);
+    if (z_scene <= 0.0) continue;                                 // no depth there: unknown
+    if (p_C.z() > z_scene + config.occlusion_margin_m) continue;  // hidden
+    ++counted;
+    if (p_C.z() < z_scene - config.occlusion_margin_m)  // in free space: contradiction
+      cost += config.max_match_distance_m;
+    else
+      cost += std::min(m[i].joint_m, config.max_match_distance_m);
+  }
+  const double fraction = static_cast<double>(counted) / n;
+  if (visible_fraction) *visible_fraction = fraction;
+  if (counted == 0 || fraction < config.min_visible_fraction) return config.max_match_distance_m;
+  return cost / counted;
+}
+
+ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationScene& scene,
+                       const LocalizerConfig& config) {
+  const std::string err = config.validate();
+  NUDGE_CHECK(err.empty(), "LocalizerConfig: ", err);
+  NUDGE_CHECK(view >= 0 && view < static_cast<int>(model.views.size()), "localizeView: view ", view,
+              " out of range (model has ", model.views.size(), ")");
+  const ObjectView& v = model.views[view];
+  ViewMatch out;
+  out.view = view;
+  out.error_m = config.max_match_distance_m;
+  if (static_cast<int>(v.points_W.size()) < config.min_view_points) {
+    out.message = "view has " + std::to_string(v.points_W.size()) + " points, fewer than " +
+                  std::to_string(config.min_view_points);
+    return out;
+  }
+  // Place the view in front of the new camera as it lay in front of its own (a translation only,
+  // so that "vertical" stays vertical for the starts about world z).
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : v.points_W.points_W) c += p.cast<double>();
+  c /= static_cast<double>(v.points_W.size());
+  const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
+  Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
+  X_pre.translation() = c_new - c;
+  PointCloud placed = v.points_W.transformed(X_pre);
+  if (static_cast<int>(placed.size()) > config.max_view_points) {
+    const int n = static_cast<int>(placed.size());
+    const int step = (n + config.max_view_points - 1) / config.max_view_points;
+    std::vector<int> keep;
+    for (int i = 0; i < n; i += step) keep.push_back(i);
+    placed = placed.subset(keep);
+  }
+
+  // The relocalization of §3.3.3 without a prior: everything "changed", no push direction.
+  const cv::Mat all_changed(scene.cloud().camera.height, scene.cloud().camera.width, CV_8UC1,
+                            cv::Scalar(255));
+  // One generator per view (seed and view index), so a view's result does not depend on others.
+  Rng rng(config.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(view) + 1);
+  const RelocalizationResult r = relocalize(placed, scene.cloud(), scene.target(), all_changed,
+                                            Eigen::Vector3d::Zero(), config.search, rng);
+  out.aligned = r.found;
+  out.message = r.message;
+  out.icp_cartesian_error_m = r.mean_cartesian_error_m;
+  out.icp_color_error = r.mean_color_error;
+  out.icp_inliers = r.num_inliers;
+  if (!r.found) return out;
+  out.X_W_V = r.X_new_old * X_pre;
+  out.error_m = matchError(v.points_W.transformed(out.X_W_V), scene, config, &out.visible_fraction);
+  return out;
+}
+
+LocalizationResult localize(const ObjectModel& model, const LocalizationScene& scene,
+                            const LocalizerConfig& config, const std::vector<int>& views) {
+  const std::string err = config.validate();
+  NUDGE_CHECK(err.empty(), "LocalizerConfig: ", err);
+  const std::string model_err = model.validate();
+  NUDGE_CHECK(model_err.empty(), "localize: invalid model: ", model_err);
+  std::vector<int> tried = views;
+  if (tried.empty())
+    for (int k = 0; k < static_cast<int>(model.views.size()); ++k) tried.push_back(k);
+  LocalizationResult out;
+  out.error_m = config.max_match_distance_m;
+  for (int k : tried) {
+    out.views.push_back(localizeView(model, k, scene, config));
+    const ViewMatch& m = out.views.back();
+    // Best view: least error; ties by order (deterministic).
+    if (m.aligned && (out.best_view < 0 || m.error_m < out.error_m)) {
+      out.best_view = k;
+      out.error_m = m.error_m;
+      out.X_W_V = m.X_W_V;
+      const ObjectView& v = model.views[k];
+      out.X_W_M = v.transform_known ? m.X_W_V * v.X_MV.inverse() : m.X_W_V;
+    }
+  }
+  out.found = out.best_view >= 0 && out.error_m <= config.accept_max_error_m;
+  std::ostringstream msg;
+  if (out.best_view < 0)
+    msg << "no alignment in " << tried.size() << " view(s)";
+  else
+    msg << (out.found ? "found" : "not found") << ": best view " << out.best_view << " error "
+        << out.error_m * 1000.0 << " mm (threshold " << config.accept_max_error_m * 1000.0
+        << " mm) of " << tried.size() << " view(s)";
+  out.message = msg.str();
+  return out;
+}
+
+}  // namespace nudge
