@@ -174,11 +174,11 @@ ObjectShapeResult gtMaskObject(const ShapeEvalConfig& config, const std::vector<
   // The robot looks at the object it models (a spread scene is wider than the view: objects at
   // its edge would be cut by the image border, and no completion can recover what the camera's
   // field of view cut off).
+  const TriangleMesh truth = trueMesh(*object);
   {
-    const TriangleMesh mesh = trueMesh(*object);
     Eigen::Vector3d center = Eigen::Vector3d::Zero();
-    for (const auto& v : mesh.vertices) center += v;
-    center /= static_cast<double>(mesh.vertices.size());
+    for (const auto& v : truth.vertices) center += v;
+    center /= static_cast<double>(truth.vertices.size());
     sim::SimRobot robot(*world);
     robot.lookAt(center);
     robot.wait(2.0);
@@ -192,7 +192,6 @@ ObjectShapeResult gtMaskObject(const ShapeEvalConfig& config, const std::vector<
     return out;
   }
   input.scene_R = sceneCloud(frame);
-  const TriangleMesh truth = trueMesh(*object);
   auto folder = [&](const char* suffix) {
     return config.output_dir.empty()
                ? std::filesystem::path()
