@@ -200,6 +200,21 @@ TEST(World, BelievedAndTrueHandPoseDifferByTheConfiguredError) {
   EXPECT_TRUE(exact_robot.sense().X_WG.isApprox(exact->trueHandPose(), 1e-12));
 }
 
+// A calibration seed changes the error's direction, not its size, and nothing else of the scene.
+TEST(World, CalibrationSeedChangesOnlyTheErrorDirection) {
+  SceneConfig c = ycbScene(4, 2);
+  c.layout = Layout::kSpread;
+  auto a = World::create(c);
+  c.calibration_seed = 77;
+  auto b = World::create(c);
+  ASSERT_EQ(a->objects().size(), b->objects().size());
+  for (size_t k = 0; k < a->objects().size(); ++k)
+    EXPECT_TRUE(a->objects()[k].X_WO.isApprox(b->objects()[k].X_WO, 0.0));
+  EXPECT_NEAR(b->calibrationError().translation().norm(), c.calibration_error_m, 1e-12);
+  EXPECT_GT((a->calibrationError().translation() - b->calibrationError().translation()).norm(),
+            1e-3);
+}
+
 // A straight push of the hand against a light box moves it and the wrist sensor feels it.
 TEST(World, PushingALightBoxMovesItAndRegistersAForce) {
   SceneConfig c = ycbScene(6, 1);

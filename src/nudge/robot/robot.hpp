@@ -12,6 +12,8 @@
 namespace nudge::robot {
 
 /// Wrist force/torque in the world frame, with the hand's own weight tared at the start of a move.
+/// Sign: the load the hand applies to what it touches (a hand pressing down on the table reads a
+/// force along -z of W); the torque is about the sensor's origin at the wrist.
 struct Wrench {
   Eigen::Vector3d force_W_N = Eigen::Vector3d::Zero();
   Eigen::Vector3d torque_W_Nm = Eigen::Vector3d::Zero();

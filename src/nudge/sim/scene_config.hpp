@@ -25,6 +25,10 @@ struct SceneConfig {
   /// kinematics). Per episode, in a direction drawn from the seed. 0 allowed.
   double calibration_error_m = 0.01;
   double calibration_error_deg = 3.0;
+  /// If non-zero, the calibration error's directions are drawn from this seed instead, and the
+  /// rest of the scene stays that of `seed` (the grasp evaluation repeats an attempt on the same
+  /// scene with another error).
+  std::uint64_t calibration_seed = 0;
   /// Drop the objects into the layout and let them settle (off: they stay parked off-table, for
   /// tests that only check that a set compiles).
   bool build_layout = true;

@@ -58,6 +58,7 @@ Json sceneJson(World& world, const RgbdFrame& frame) {
                {"X_WG_believed", toRowMajor(X_true * world.calibrationError())},
                {"calibration_error_m", c.calibration_error_m},
                {"calibration_error_deg", c.calibration_error_deg},
+               {"calibration_seed", c.calibration_seed},
                {"gripper_width_m", world.gripperWidth()}};
   j["X_WC"] = toRowMajor(frame.X_WC);
   j["mujoco_warnings"] = world.warningCount();

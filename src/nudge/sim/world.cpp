@@ -379,6 +379,17 @@ std::unique_ptr<World> World::create(const SceneConfig& config) {
   w.calibration.translation() = config.calibration_error_m * randomUnit();
   w.calibration.linear() =
       Eigen::AngleAxisd(config.calibration_error_deg * M_PI / 180.0, randomUnit()).toRotationMatrix();
+  if (config.calibration_seed != 0) {
+    // Its own stream: the scene's draws above and below stay those of `seed`.
+    Rng cal(config.calibration_seed);
+    auto unit = [&cal]() {
+      Eigen::Vector3d v(cal.normal(), cal.normal(), cal.normal());
+      return v.norm() > 1e-9 ? Eigen::Vector3d(v.normalized()) : Eigen::Vector3d::UnitX();
+    };
+    w.calibration.translation() = config.calibration_error_m * unit();
+    w.calibration.linear() =
+        Eigen::AngleAxisd(config.calibration_error_deg * M_PI / 180.0, unit()).toRotationMatrix();
+  }
 
   // Textures for the environment, written next to the generated MJCF.
   w.temp_dir = makeTempDir();

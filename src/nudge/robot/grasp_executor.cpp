@@ -1,0 +1,318 @@
+#include "nudge/robot/grasp_executor.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "nudge/core/check.hpp"
+#include "nudge/core/rng.hpp"
+
+namespace nudge::robot {
+namespace {
+
+template <typename T>
+std::string fault(const char* type, const char* field, const T& value,
+                  const std::string& constraint) {
+  std::ostringstream os;
+  os << type << '.' << field << " = " << value << " must be " << constraint;
+  return os.str();
+}
+
+bool positive(double v) { return std::isfinite(v) && v > 0; }
+bool nonNegative(double v) { return std::isfinite(v) && v >= 0; }
+
+double deg2rad(double deg) { return deg * M_PI / 180.0; }
+
+/// Rotation by `angle` about `axis_G` (unit, in G) through the point (0, 0, pivot_z) of G.
+Eigen::Isometry3d rotationAboutPivot(const Eigen::Vector3d& axis_G, double angle, double pivot_z) {
+  const Eigen::Vector3d pivot(0, 0, pivot_z);
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = Eigen::AngleAxisd(angle, axis_G).toRotationMatrix();
+  X.translation() = pivot - X.linear() * pivot;
+  return X;
+}
+
+/// +1 for the finger jaw (+y of G), -1 for the thumb (-y).
+double jawSign(int jaw) { return jaw == 1 ? 1.0 : -1.0; }
+
+/// The pose reached from `from` by moving d along its approach axis z (negative: back).
+Eigen::Isometry3d alongApproach(const Eigen::Isometry3d& from, double d) {
+  Eigen::Isometry3d X = from;
+  X.translation() += d * from.linear().col(2);
+  return X;
+}
+
+/// Shortest-path blend of two poses (t in [0, 1]).
+Eigen::Isometry3d interpolate(const Eigen::Isometry3d& a, const Eigen::Isometry3d& b, double t) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.translation() = (1 - t) * a.translation() + t * b.translation();
+  X.linear() = Eigen::Quaterniond(a.linear()).slerp(t, Eigen::Quaterniond(b.linear()))
+                   .toRotationMatrix();
+  return X;
+}
+
+std::string mm(double m) {
+  std::ostringstream os;
+  os.precision(1);
+  os << std::fixed << m * 1000.0 << " mm";
+  return os.str();
+}
+
+}  // namespace
+
+const char* toString(ReactionStrategy strategy) {
+  switch (strategy) {
+    case ReactionStrategy::kRandomRotation: return "random";
+    case ReactionStrategy::kTranslate: return "translate";
+    case ReactionStrategy::kRotate: return "rotate";
+    case ReactionStrategy::kCombined: return "combined";
+  }
+  return "?";
+}
+
+ReactionStrategy parseReactionStrategy(const std::string& name) {
+  for (ReactionStrategy s : {ReactionStrategy::kRandomRotation, ReactionStrategy::kTranslate,
+                             ReactionStrategy::kRotate, ReactionStrategy::kCombined}) {
+    if (name == toString(s)) return s;
+  }
+  throw Error("unknown reaction strategy '" + name +
+              "' (expected random, translate, rotate or combined)");
+}
+
+const char* toString(GraspExecutionResult::Outcome outcome) {
+  switch (outcome) {
+    case GraspExecutionResult::Outcome::kHeld: return "held";
+    case GraspExecutionResult::Outcome::kClosedOnNothing: return "closed_on_nothing";
+    case GraspExecutionResult::Outcome::kDropped: return "dropped";
+    case GraspExecutionResult::Outcome::kGaveUp: return "gave_up";
+  }
+  return "?";
+}
+
+std::string ReactionConfig::validate() const {
+  const char* t = "ReactionConfig";
+  if (!(nonNegative(random_rotation_deg) && random_rotation_deg <= 90))
+    return fault(t, "random_rotation_deg", random_rotation_deg, "in [0, 90]");
+  if (!nonNegative(translate_m)) return fault(t, "translate_m", translate_m, ">= 0 and finite");
+  if (!(nonNegative(rotate_deg) && rotate_deg <= 90))
+    return fault(t, "rotate_deg", rotate_deg, "in [0, 90]");
+  if (!(nonNegative(combined_deg) && combined_deg <= 90))
+    return fault(t, "combined_deg", combined_deg, "in [0, 90]");
+  if (!nonNegative(combined_m)) return fault(t, "combined_m", combined_m, ">= 0 and finite");
+  if (!std::isfinite(pivot_z_m)) return fault(t, "pivot_z_m", pivot_z_m, "finite");
+  return {};
+}
+
+Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
+                                   const ReactionConfig& config, Rng& rng) {
+  const std::string error = config.validate();
+  NUDGE_CHECK(error.empty(), error);
+  NUDGE_CHECK(colliding_jaw >= -1 && colliding_jaw <= 1, "correctiveOffset: colliding_jaw ",
+              colliding_jaw, " must be -1, 0 or 1");
+  if (strategy == ReactionStrategy::kRandomRotation) {
+    const double phi = rng.uniform(0.0, 2.0 * M_PI);
+    const Eigen::Vector3d axis(std::cos(phi), std::sin(phi), 0.0);
+    return rotationAboutPivot(axis, deg2rad(config.random_rotation_deg), config.pivot_z_m);
+  }
+  const int jaw = colliding_jaw >= 0 ? colliding_jaw : static_cast<int>(rng.index(2));
+  const double s = jawSign(jaw);
+  // Translation towards the colliding jaw: along s * y_G (perpendicular to the approach z_G).
+  auto translation = [&](double d) {
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation() = Eigen::Vector3d(0, s * d, 0);
+    return X;
+  };
+  // Rotation about x_G through the pivot behind the grasp centre: a positive angle about x turns
+  // z towards -y, i.e. the fingertips (ahead of the pivot) towards -y. The colliding jaw's
+  // fingertip should swing outwards, towards its own side s: angle = -s * |angle|.
+  auto rotation = [&](double deg) {
+    return rotationAboutPivot(Eigen::Vector3d::UnitX(), -s * deg2rad(deg), config.pivot_z_m);
+  };
+  switch (strategy) {
+    case ReactionStrategy::kTranslate: return translation(config.translate_m);
+    case ReactionStrategy::kRotate: return rotation(config.rotate_deg);
+    case ReactionStrategy::kCombined:
+      return translation(config.combined_m) * rotation(config.combined_deg);
+    case ReactionStrategy::kRandomRotation: break;
+  }
+  return Eigen::Isometry3d::Identity();
+}
+
+int jawFromWrench(const Wrench& wrench, const Eigen::Isometry3d& X_WG, double min_torque_Nm) {
+  const double torque_x = X_WG.linear().col(0).dot(wrench.torque_W_Nm);
+  if (!(std::abs(torque_x) >= min_torque_Nm)) return -1;
+  return torque_x < 0 ? 0 : 1;
+}
+
+std::string GraspExecutorConfig::validate() const {
+  const char* t = "GraspExecutorConfig";
+  if (std::string e = reaction.validate(); !e.empty()) return e;
+  if (!(max_corrections >= 0 && max_corrections <= 50))
+    return fault(t, "max_corrections", max_corrections, "in [0, 50]");
+  if (!positive(transit_speed_m_per_s))
+    return fault(t, "transit_speed_m_per_s", transit_speed_m_per_s, "> 0 and finite");
+  if (!(transit_max_force_N > 0))
+    return fault(t, "transit_max_force_N", transit_max_force_N, "> 0 (infinity disables)");
+  if (!positive(approach_speed_m_per_s))
+    return fault(t, "approach_speed_m_per_s", approach_speed_m_per_s, "> 0 and finite");
+  if (!(approach_max_force_N > 0))
+    return fault(t, "approach_max_force_N", approach_max_force_N, "> 0 (infinity disables)");
+  if (!positive(retreat_m)) return fault(t, "retreat_m", retreat_m, "> 0 and finite");
+  if (!positive(retreat_speed_m_per_s))
+    return fault(t, "retreat_speed_m_per_s", retreat_speed_m_per_s, "> 0 and finite");
+  if (!nonNegative(settle_s)) return fault(t, "settle_s", settle_s, ">= 0 and finite");
+  if (!nonNegative(lift_m)) return fault(t, "lift_m", lift_m, ">= 0 and finite");
+  if (!positive(lift_speed_m_per_s))
+    return fault(t, "lift_speed_m_per_s", lift_speed_m_per_s, "> 0 and finite");
+  if (!nonNegative(hold_s)) return fault(t, "hold_s", hold_s, ">= 0 and finite");
+  if (!nonNegative(min_held_width_m))
+    return fault(t, "min_held_width_m", min_held_width_m, ">= 0 and finite");
+  if (!positive(frame_period_s)) return fault(t, "frame_period_s", frame_period_s, "> 0");
+  if (!positive(move_timeout_s)) return fault(t, "move_timeout_s", move_timeout_s, "> 0");
+  return {};
+}
+
+GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeometry& hand,
+                                  const GraspTarget& target, const GraspExecutorConfig& config,
+                                  const CollisionMonitorConfig& monitor_config) {
+  const std::string error = config.validate();
+  NUDGE_CHECK(error.empty(), error);
+  NUDGE_CHECK(target.X_WG.matrix().allFinite() && target.X_WG_pregrasp.matrix().allFinite() &&
+                  std::isfinite(target.width_m) && std::isfinite(target.object_extent_m),
+              "executeGrasp: the grasp target is not finite");
+  CollisionMonitorConfig mc = monitor_config;
+  mc.object_extent_m = target.object_extent_m;
+  mc.track_hand = mc.track_hand && config.vision;
+  CollisionMonitor monitor(hand, mc);
+  Rng rng(config.seed);
+
+  GraspExecutionResult result;
+  const double width = std::clamp(target.width_m, 0.0, robot.maxGripperWidth());
+  auto move = [&](const Eigen::Isometry3d& X, double speed, double max_force,
+                  const MoveObserver& observer = {}) {
+    LinearMove m;
+    m.X_WG_target = X;
+    m.speed_m_per_s = speed;
+    m.max_force_N = max_force;
+    m.timeout_s = config.move_timeout_s;
+    return robot.moveLinear(m, observer, config.frame_period_s);
+  };
+  // The failure exit: open, back off along the approach, up.
+  auto abandon = [&](GraspExecutionResult::Outcome outcome, const std::string& why) {
+    result.outcome = outcome;
+    result.message = why;
+    robot.setGripper(width);
+    const Proprioception p = robot.sense();
+    Eigen::Isometry3d up = alongApproach(p.X_WG, -config.retreat_m * 2.0);
+    up.translation().z() += 0.05;
+    move(up, config.transit_speed_m_per_s, config.transit_max_force_N);
+    return result;
+  };
+
+  // Pregrasp: the head looks at the grasp, the jaws open, the hand moves in from above.
+  robot.lookAt(target.X_WG.translation());
+  robot.setGripper(width);
+  {
+    Eigen::Isometry3d above = target.X_WG_pregrasp;
+    above.translation().z() = std::max(above.translation().z(), robot.sense().X_WG.translation().z());
+    MoveResult r = move(above, config.transit_speed_m_per_s, config.transit_max_force_N);
+    if (r.status != MoveStatus::kReached)
+      return abandon(GraspExecutionResult::Outcome::kGaveUp, "transit above the pregrasp pose: " + r.message);
+    r = move(target.X_WG_pregrasp, config.transit_speed_m_per_s, config.transit_max_force_N);
+    if (r.status != MoveStatus::kReached)
+      return abandon(GraspExecutionResult::Outcome::kGaveUp, "move to the pregrasp pose: " + r.message);
+  }
+
+  Eigen::Isometry3d X_WG = target.X_WG;  // the grasp pose, corrected as collisions occur
+  double monitor_ms = 0;
+  for (int approach = 0;; ++approach) {
+    monitor.reset();
+    robot.wait(config.settle_s);
+    MonitorResult fired;
+    cv::Mat fired_frame;
+    bool collided = false;
+    const MoveResult r = move(X_WG, config.approach_speed_m_per_s, config.approach_max_force_N,
+                              [&](const Proprioception& p) {
+                                RgbdFrame frame;
+                                if (config.vision) frame = camera.capture();
+                                MonitorResult m = monitor.update(frame, p);
+                                ++result.frames;
+                                monitor_ms += m.ms.total_ms;
+                                if (!m.collision) return true;
+                                fired = std::move(m);
+                                fired_frame = frame.color;
+                                collided = true;
+                                return false;
+                              });
+    if (!collided && r.status == MoveStatus::kContact) {
+      // The approach's own force limit stopped the hand between two frames.
+      collided = true;
+      fired = MonitorResult{};
+      fired.collision = true;
+      fired.source = collision::CollisionSource::kForceTorque;
+      fired.wrist_force_n = r.peak_force_N;
+    }
+    if (!collided && r.status != MoveStatus::kReached)
+      return abandon(GraspExecutionResult::Outcome::kGaveUp, "approach: " + r.message);
+    if (!collided) break;
+
+    // A collision (§5.2.2).
+    GraspCollisionEvent& e = result.collisions.emplace_back();
+    e.frame_bgr = fired_frame;
+    e.approach = approach;
+    e.source = fired.source;
+    e.monitor = fired;
+    e.wrist_force_n = fired.wrist_force_n;
+    e.X_WG_believed = r.end.X_WG;
+    e.jaw_from_vision = fired.colliding_jaw >= 0;
+    e.colliding_jaw = e.jaw_from_vision ? fired.colliding_jaw
+                                        : jawFromWrench(robot.sense().wrench, r.end.X_WG);
+    if (result.corrections >= config.max_corrections) {
+      result.X_WG_final = X_WG;
+      std::ostringstream os;
+      os << "gave up after " << result.corrections << " corrections (collision "
+         << approach + 1 << ')';
+      return abandon(GraspExecutionResult::Outcome::kGaveUp, os.str());
+    }
+    e.offset = correctiveOffset(config.strategy, e.colliding_jaw, config.reaction, rng);
+    ++result.corrections;
+    // 1. Straight back along the approach; 2. back again with half the offset applied.
+    const Eigen::Isometry3d stop = robot.sense().X_WG;
+    move(alongApproach(stop, -config.retreat_m), config.retreat_speed_m_per_s,
+         config.transit_max_force_N);
+    const Eigen::Isometry3d back = alongApproach(stop, -2.0 * config.retreat_m);
+    const Eigen::Isometry3d corrected = X_WG * e.offset;
+    // The half-corrected retreat pose: the stop pose moved by half the offset, as the grasp pose
+    // is (X_WG * offset^(1/2) relative to the grasp, transported to the retreat point).
+    const Eigen::Isometry3d half = interpolate(X_WG, corrected, 0.5);
+    const Eigen::Isometry3d retreat2 = half * X_WG.inverse() * back;
+    move(retreat2, config.retreat_speed_m_per_s, config.transit_max_force_N);
+    // 3. The offset applies to the grasp pose from now on.
+    X_WG = corrected;
+  }
+  result.X_WG_final = X_WG;
+  result.monitor_ms_mean = result.frames > 0 ? monitor_ms / result.frames : 0.0;
+
+  // At the grasp pose: close, lift, hold.
+  result.closed_width_m = robot.setGripper(0.0);
+  if (result.closed_width_m <= config.min_held_width_m)
+    return abandon(GraspExecutionResult::Outcome::kClosedOnNothing,
+                   "the jaws closed on nothing (" + mm(result.closed_width_m) + ")");
+  Eigen::Isometry3d lifted = X_WG;
+  lifted.translation().z() += config.lift_m;
+  move(lifted, config.lift_speed_m_per_s, std::numeric_limits<double>::infinity());
+  robot.wait(config.hold_s);
+  result.held_width_m = robot.sense().gripper_width_m;
+  if (result.held_width_m <= config.min_held_width_m)
+    return abandon(GraspExecutionResult::Outcome::kDropped,
+                   "the object slipped out during the lift (" + mm(result.held_width_m) + ")");
+  result.outcome = GraspExecutionResult::Outcome::kHeld;
+  std::ostringstream os;
+  os << "held at " << mm(result.held_width_m) << " after " << result.corrections
+     << " correction(s)";
+  result.message = os.str();
+  return result;
+}
+
+}  // namespace nudge::robot

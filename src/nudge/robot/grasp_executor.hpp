@@ -1,0 +1,179 @@
+#pragma once
+// Reactive grasp execution (thesis ch. 5, Fig. 5.1, §5.2.2) as a behaviour on the abstract
+// robot::Robot and robot::Camera: to the pregrasp pose, then a straight approach to the grasp
+// pose with the collision monitor (robot/collision_monitor.hpp: hand tracking, optical flow,
+// X-means, wrist F/T) on every camera frame. On a collision:
+//   1. retreat retreat_m (2 cm) straight back along the approach (the direction the hand came
+//      from), so as not to disturb the object any more;
+//   2. compute the corrective offset of the strategy (correctiveOffset()) from the colliding jaw;
+//   3. retreat retreat_m more while half of the offset is already applied;
+//   4. apply the offset to the grasp pose for good (offsets accumulate: X_WG <- X_WG * offset)
+//      and approach the corrected grasp pose again.
+// After max_corrections corrections the behaviour gives up (§5.2.2: "a totally different grasp
+// is planned"). At the grasp pose the jaws close, the hand lifts lift_m and holds hold_s; the
+// grasp held when the jaws still stand apart by more than min_held_width_m (they did not close on
+// nothing and the object did not slip out). Uses only proprioception, frames and the tared wrist
+// force: it runs unchanged on a real robot.
+//
+// Choices where the thesis is silent (each a field of the configs below):
+// - Which jaw collided when only the wrist F/T sensor fired (vision saw no moving object, or the
+//   hand was not in view): the sign of the wrist torque about the hand's x axis. A fingertip at
+//   lateral offset y (in G) that meets an object while moving along z_G loads it with a force
+//   f along +z_G (robot::Wrench is the load the hand applies, robot.hpp), which gives a torque
+//   about x_G of y * |f| (plus the lateral force times the lever along z, small for a pad landing
+//   on an object): torque_x < 0 means the thumb (-y), > 0 the finger (+y). In the world the
+//   thumb landing on a can with 6.5 N gave torque_x = -0.31 Nm, i.e. y = -4.7 cm (the pad centre
+//   sits at -5.2 cm at a 9 cm opening).
+// - Rotations of the strategies turn the hand about its x axis through the palm centre (where a
+//   real arm's wrist turns the hand), so that the colliding fingertip swings away from the object
+//   sideways; a rotation about the grasp centre would only lift it along the approach.
+// - Between approaches the monitor is reset and the hand waits settle_s, so that the flow of an
+//   object still rocking from the last contact is not taken for a new collision.
+// - Random rotation: a uniformly random axis perpendicular to the approach, through the palm
+//   centre (the thesis: "a small random rotation"; an axis along the approach would only turn
+//   the jaws about themselves).
+
+#include <Eigen/Geometry>
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "nudge/robot/camera.hpp"
+#include "nudge/robot/collision_monitor.hpp"
+#include "nudge/robot/hand_geometry.hpp"
+#include "nudge/robot/robot.hpp"
+
+namespace nudge {
+class Rng;
+}
+
+namespace nudge::robot {
+
+/// §5.2.2's reaction strategies.
+enum class ReactionStrategy {
+  kRandomRotation,  ///< baseline: a random rotation by random_rotation_deg
+  kTranslate,       ///< translate_m towards the colliding jaw, perpendicular to the approach
+  kRotate,          ///< rotate_deg turning the colliding jaw away from the object
+  kCombined,        ///< combined_deg rotation + combined_m translation, both as above
+};
+/// "random", "translate", "rotate" or "combined".
+const char* toString(ReactionStrategy strategy);
+/// The inverse of toString(); throws nudge::Error naming the accepted values.
+ReactionStrategy parseReactionStrategy(const std::string& name);
+
+/// Sizes of the corrective offsets (§5.2.2's values).
+struct ReactionConfig {
+  double random_rotation_deg = 25.0;
+  double translate_m = 0.025;
+  double rotate_deg = 25.0;
+  double combined_deg = 15.0;
+  double combined_m = 0.010;
+  /// The rotations turn the hand about the x axis through this point on G's z axis [m]: the
+  /// palm centre of robot::HandGeometry (-0.112 m), where a wrist turns the hand.
+  double pivot_z_m = -0.112;
+
+  std::string validate() const;  ///< empty if valid, else the field at fault
+};
+
+/// The corrective offset X_GG' of one reaction (§5.2.2), to compose on the right of the grasp
+/// pose (X_WG' = X_WG * offset). `colliding_jaw`: 0 thumb (at -y of G), 1 finger (+y); -1
+/// (unknown) falls back to a random jaw for the informed strategies. `rng` drives the random
+/// rotation and the fallback. Throws nudge::Error for an invalid config.
+Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
+                                   const ReactionConfig& config, Rng& rng);
+
+/// The jaw a wrist wrench points to (header comment): 0 thumb, 1 finger, -1 if the torque about
+/// x_G is below min_torque_Nm.
+int jawFromWrench(const Wrench& wrench, const Eigen::Isometry3d& X_WG, double min_torque_Nm = 0.02);
+
+/// A grasp to execute: the planner's output (grasp/grasp_planner.hpp) in robot terms.
+struct GraspTarget {
+  Eigen::Isometry3d X_WG = Eigen::Isometry3d::Identity();           ///< grasp pose (believed)
+  Eigen::Isometry3d X_WG_pregrasp = Eigen::Isometry3d::Identity();  ///< start of the approach
+  double width_m = 0.08;          ///< jaw opening during the approach
+  double object_extent_m = 0.12;  ///< largest object extent: the monitor's window size (§5.1.3)
+};
+
+/// Options of executeGrasp().
+struct GraspExecutorConfig {
+  ReactionStrategy strategy = ReactionStrategy::kRotate;
+  ReactionConfig reaction;
+  /// Corrections before giving up (§5.2.2 "after a certain number of corrections").
+  int max_corrections = 5;
+  /// Transit moves (park to pregrasp, lift): a humanoid arm's unhurried pace, force-limited.
+  double transit_speed_m_per_s = 0.25;
+  double transit_max_force_N = 15.0;
+  /// The monitored approach: 3 cm/s is 1 mm per frame at 30 frames/s, so that a collision is
+  /// seen within a few millimetres of contact (collision_eval uses the same speed range).
+  double approach_speed_m_per_s = 0.03;
+  /// Safety limit of the approach, above the monitor's own F/T threshold (4 N): the move stops
+  /// even if the monitor were not called.
+  double approach_max_force_N = 12.0;
+  /// Each of the two retreats of a reaction (§5.2.2: 2 cm).
+  double retreat_m = 0.02;
+  double retreat_speed_m_per_s = 0.05;
+  /// Wait after a reaction before the next approach (header comment).
+  double settle_s = 0.3;
+  /// Lift and hold (issue: 10 cm, 2 s).
+  double lift_m = 0.10;
+  double lift_speed_m_per_s = 0.05;
+  double hold_s = 2.0;
+  /// The jaws closed on nothing (or lost the object) when their opening is at most this [m].
+  double min_held_width_m = 0.004;
+  /// Camera frames per second of the monitored approach.
+  double frame_period_s = 1.0 / 30.0;
+  /// Run the visual collision detection (false: F/T only, for comparison).
+  bool vision = true;
+  /// Per-move timeout [s].
+  double move_timeout_s = 20.0;
+  std::uint64_t seed = 1;  ///< random stream of the random strategy and jaw fallbacks
+
+  std::string validate() const;  ///< empty if valid, else the field at fault
+};
+
+/// One detected collision and the reaction to it.
+struct GraspCollisionEvent {
+  int approach = 0;  ///< 0 = the first approach
+  collision::CollisionSource source = collision::CollisionSource::kNone;
+  int colliding_jaw = -1;      ///< as used for the reaction (after the F/T fallback)
+  bool jaw_from_vision = false;  ///< the jaw came from the visual localization (§5.2.1)
+  Eigen::Isometry3d X_WG_believed = Eigen::Isometry3d::Identity();  ///< where the hand stopped
+  Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();         ///< the corrective offset
+  double wrist_force_n = 0;
+  MonitorResult monitor;  ///< the monitor's result of the frame that fired
+  /// The colour frame that fired (BGR), for reports.
+  cv::Mat frame_bgr;
+};
+
+/// What executeGrasp() did.
+struct GraspExecutionResult {
+  enum class Outcome {
+    kHeld,            ///< the jaws closed on the object and still hold it after the lift
+    kClosedOnNothing, ///< the jaws closed to (almost) zero at the grasp pose
+    kDropped,         ///< closed on something, but lost it during the lift or hold
+    kGaveUp,          ///< max_corrections reached, or a transit move was blocked
+  };
+  Outcome outcome = Outcome::kGaveUp;
+  int corrections = 0;                       ///< corrective reactions executed
+  std::vector<GraspCollisionEvent> collisions;
+  Eigen::Isometry3d X_WG_final = Eigen::Isometry3d::Identity();  ///< corrected grasp pose
+  double closed_width_m = 0;  ///< jaw opening after closing
+  double held_width_m = 0;    ///< jaw opening after the hold
+  int frames = 0;             ///< frames the monitor checked
+  double monitor_ms_mean = 0;  ///< mean CollisionMonitor::update() time
+  std::string message;        ///< what happened, one line
+  bool held() const { return outcome == Outcome::kHeld; }
+};
+/// "held", "closed_on_nothing", "dropped", "gave_up".
+const char* toString(GraspExecutionResult::Outcome outcome);
+
+/// Executes `target` (header comment). The hand is left lifted and holding on success; on every
+/// other outcome the jaws are opened and the hand raised from the object. Every loop is bounded
+/// (max_corrections, move timeouts). Throws nudge::Error for an invalid config or a non-finite
+/// target; a target the robot cannot reach ends as kGaveUp with a message.
+GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeometry& hand,
+                                  const GraspTarget& target,
+                                  const GraspExecutorConfig& config = {},
+                                  const CollisionMonitorConfig& monitor_config = {});
+
+}  // namespace nudge::robot

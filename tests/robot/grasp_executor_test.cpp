@@ -1,0 +1,217 @@
+// Reactive grasp execution (thesis Fig. 5.1, §5.2.2): each strategy's corrective offset has the
+// stated direction and size (closed form); the wrist torque names the jaw that landed on an
+// object; in the world, a grasp whose pose is off by 2.5 cm makes the thumb land on a can, which
+// triggers the retreat, one correction towards the thumb and a second approach that grasps and
+// lifts the can (ground truth); a grasp at the right pose holds without a correction; a grasp
+// beside the object closes on nothing; bad configs are rejected.
+
+#include "nudge/robot/grasp_executor.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <memory>
+
+#include "nudge/core/check.hpp"
+#include "nudge/core/rng.hpp"
+#include "nudge/core/triangle_mesh.hpp"
+#include "nudge/sim/sim_robot.hpp"
+#include "nudge/sim/world.hpp"
+#include "support/shared_paths.hpp"
+
+namespace nudge::robot {
+namespace {
+
+double angleDeg(const Eigen::Isometry3d& X) {
+  return Eigen::AngleAxisd(X.linear()).angle() * 180.0 / M_PI;
+}
+
+/// Where a point p_G of the hand goes under the offset (X_WG' = X_WG * offset, so p moves to
+/// offset * p in G's coordinates).
+Eigen::Vector3d moved(const Eigen::Isometry3d& offset, const Eigen::Vector3d& p_G) {
+  return offset * p_G;
+}
+
+TEST(CorrectiveOffset, TranslateMovesTheHandTowardsTheCollidingJawBy25mm) {
+  Rng rng(1);
+  const ReactionConfig c;
+  for (int jaw : {0, 1}) {
+    const Eigen::Isometry3d X = correctiveOffset(ReactionStrategy::kTranslate, jaw, c, rng);
+    const double s = jaw == 1 ? 1.0 : -1.0;
+    EXPECT_TRUE(X.translation().isApprox(Eigen::Vector3d(0, s * 0.025, 0), 1e-12));
+    EXPECT_NEAR(angleDeg(X), 0.0, 1e-9);
+  }
+}
+
+TEST(CorrectiveOffset, RotateTurnsTheCollidingFingertipAwayBy25DegAboutX) {
+  Rng rng(1);
+  const ReactionConfig c;
+  const Eigen::Vector3d pivot(0, 0, c.pivot_z_m);
+  for (int jaw : {0, 1}) {
+    const Eigen::Isometry3d X = correctiveOffset(ReactionStrategy::kRotate, jaw, c, rng);
+    const double s = jaw == 1 ? 1.0 : -1.0;
+    EXPECT_NEAR(angleDeg(X), 25.0, 1e-9);
+    const Eigen::AngleAxisd aa(X.linear());
+    EXPECT_NEAR(std::abs(aa.axis().x()), 1.0, 1e-9);  // about x_G: perpendicular to approach
+    EXPECT_TRUE(moved(X, pivot).isApprox(pivot, 1e-12));  // through the palm centre
+    // The colliding fingertip (at s * 3 cm) moves outwards, towards its own side, by
+    // |pivot_z| * sin(25 deg) (closed form for a point on the z axis) ...
+    const Eigen::Vector3d tip(0, s * 0.03, 0);
+    const double dy = moved(X, tip).y() - tip.y();
+    EXPECT_GT(s * dy, 0.0);
+    const Eigen::Vector3d centre_moved = moved(X, Eigen::Vector3d::Zero());
+    EXPECT_NEAR(s * centre_moved.y(), -c.pivot_z_m * std::sin(25.0 * M_PI / 180.0), 1e-12);
+  }
+}
+
+TEST(CorrectiveOffset, CombinedIs15DegAnd10mmTowardsTheCollidingJaw) {
+  Rng rng(1);
+  ReactionConfig c;
+  c.pivot_z_m = 0.0;  // rotation about the grasp centre: the translation shows alone
+  for (int jaw : {0, 1}) {
+    const Eigen::Isometry3d X = correctiveOffset(ReactionStrategy::kCombined, jaw, c, rng);
+    const double s = jaw == 1 ? 1.0 : -1.0;
+    EXPECT_NEAR(angleDeg(X), 15.0, 1e-9);
+    EXPECT_TRUE(X.translation().isApprox(Eigen::Vector3d(0, s * 0.010, 0), 1e-12));
+    // The rotation turns the approach axis z towards the jaw's own side, as kRotate does.
+    EXPECT_GT(s * (X.linear() * Eigen::Vector3d::UnitZ()).y(), 0.0);
+  }
+}
+
+TEST(CorrectiveOffset, RandomRotationIs25DegAboutAnAxisPerpendicularToTheApproach) {
+  Rng rng(7);
+  const ReactionConfig c;
+  Eigen::Vector3d axis_sum = Eigen::Vector3d::Zero();
+  for (int k = 0; k < 200; ++k) {
+    const Eigen::Isometry3d X = correctiveOffset(ReactionStrategy::kRandomRotation, -1, c, rng);
+    EXPECT_NEAR(angleDeg(X), 25.0, 1e-9);
+    const Eigen::AngleAxisd aa(X.linear());
+    EXPECT_NEAR(aa.axis().z(), 0.0, 1e-9);
+    axis_sum += aa.axis();
+  }
+  EXPECT_LT(axis_sum.norm() / 200.0, 0.15);  // no preferred direction
+}
+
+TEST(CorrectiveOffset, NamesAndBadInput) {
+  for (const char* n : {"random", "translate", "rotate", "combined"})
+    EXPECT_STREQ(toString(parseReactionStrategy(n)), n);
+  EXPECT_THROW(parseReactionStrategy("wiggle"), Error);
+  Rng rng(1);
+  ReactionConfig bad;
+  bad.rotate_deg = -3;
+  EXPECT_THROW(correctiveOffset(ReactionStrategy::kRotate, 0, bad, rng), Error);
+  EXPECT_THROW(correctiveOffset(ReactionStrategy::kRotate, 2, ReactionConfig{}, rng), Error);
+  GraspExecutorConfig e;
+  e.max_corrections = -1;
+  EXPECT_NE(e.validate().find("max_corrections"), std::string::npos);
+  e = {};
+  e.retreat_m = 0;
+  EXPECT_NE(e.validate().find("retreat_m"), std::string::npos);
+}
+
+TEST(JawFromWrench, TorqueSignNamesTheJaw) {
+  Eigen::Isometry3d X_WG = Eigen::Isometry3d::Identity();
+  X_WG.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // down
+  // A pad landing on an object at y_G = -3 cm (thumb) loads it with 5 N along +z_G (the wrench is
+  // the load the hand applies, robot.hpp), the wrist 21.5 cm behind the grasp centre: torque =
+  // r x f with r from the wrist to the contact.
+  for (int jaw : {0, 1}) {
+    const double s = jaw == 1 ? 1.0 : -1.0;
+    const Eigen::Vector3d r_W = X_WG.linear() * Eigen::Vector3d(0, s * 0.03, 0.215);
+    const Eigen::Vector3d f_W = X_WG.linear() * Eigen::Vector3d(0, 0, 5.0);
+    Wrench w;
+    w.force_W_N = f_W;
+    w.torque_W_Nm = r_W.cross(f_W);
+    EXPECT_EQ(jawFromWrench(w, X_WG), jaw);
+  }
+  EXPECT_EQ(jawFromWrench(Wrench{}, X_WG), -1);
+}
+
+/// A top-down grasp of the soup can standing alone, its closing axis along the camera's x.
+class GraspInWorldTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    sim::SceneConfig c;
+    c.seed = 3;
+    c.objects_dir = test::ycbDir();
+    c.object_ids = {"005_tomato_soup_can"};
+    c.layout = sim::Layout::kSpread;
+    c.calibration_error_m = 0;  // the test sets the error in the grasp pose itself
+    c.calibration_error_deg = 0;
+    world_ = sim::World::create(c);
+    can_ = world_->objects()[0];
+    const TriangleMesh mesh = readObj(can_.asset.visual);
+    Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
+    for (const Eigen::Vector3d& v : mesh.vertices) {
+      lo = lo.cwiseMin(can_.X_WO * v);
+      hi = hi.cwiseMax(can_.X_WO * v);
+    }
+    centre_ = 0.5 * (lo + hi);
+    top_z_ = hi.z();
+  }
+  void TearDown() override { EXPECT_EQ(world_->warningCount(), 0); }
+
+  /// Fingers down, grasp centre 3 cm below the top, shifted by `shift_m` along y_G.
+  GraspTarget target(double shift_m) const {
+    GraspTarget t;
+    t.X_WG.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+    t.X_WG.translation() = Eigen::Vector3d(centre_.x(), centre_.y(), top_z_ - 0.03) +
+                           shift_m * t.X_WG.linear().col(1);
+    t.X_WG_pregrasp = t.X_WG;
+    t.X_WG_pregrasp.translation().z() += 0.10;
+    t.width_m = 0.09;
+    t.object_extent_m = 0.10;
+    return t;
+  }
+  double liftedBy() const { return world_->objects()[0].X_WO.translation().z() - can_.X_WO.translation().z(); }
+
+  std::unique_ptr<sim::World> world_;
+  sim::GroundTruthObject can_;
+  Eigen::Vector3d centre_;
+  double top_z_ = 0;
+};
+
+TEST_F(GraspInWorldTest, RightPoseHoldsWithoutCorrection) {
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  const GraspExecutionResult r = executeGrasp(robot, camera, world_->handGeometry(), target(0.0));
+  EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kHeld) << r.message;
+  EXPECT_EQ(r.corrections, 0);
+  EXPECT_TRUE(r.collisions.empty());
+  EXPECT_NEAR(r.held_width_m, 0.067, 0.006);  // the can's diameter
+  EXPECT_GT(liftedBy(), 0.08);
+  EXPECT_GT(r.frames, 30);
+}
+
+TEST_F(GraspInWorldTest, ThumbLandingOnTheCanIsCorrectedTowardsTheThumbAndTheSecondApproachLifts) {
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  GraspExecutorConfig config;
+  config.strategy = ReactionStrategy::kTranslate;
+  // 2.5 cm towards the finger: the thumb pad (at -4.5 cm + 2.5 cm) lands on the can's top.
+  const GraspExecutionResult r =
+      executeGrasp(robot, camera, world_->handGeometry(), target(0.025), config);
+  ASSERT_EQ(r.collisions.size(), 1u) << r.message;
+  EXPECT_EQ(r.collisions[0].colliding_jaw, 0);
+  EXPECT_EQ(r.corrections, 1);
+  EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kHeld) << r.message;
+  // The corrected grasp is back on the can's axis.
+  const Eigen::Vector3d d = r.X_WG_final.translation() - target(0.0).X_WG.translation();
+  EXPECT_LT(d.norm(), 0.002);
+  EXPECT_GT(liftedBy(), 0.08);
+}
+
+TEST_F(GraspInWorldTest, GraspBesideTheCanClosesOnNothingAndReportsIt) {
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  GraspTarget t = target(0.0);
+  t.X_WG.translation() += 0.15 * t.X_WG.linear().col(0);  // 15 cm beside the can
+  t.X_WG_pregrasp.translation() += 0.15 * t.X_WG.linear().col(0);
+  const GraspExecutionResult r = executeGrasp(robot, camera, world_->handGeometry(), t);
+  EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kClosedOnNothing) << r.message;
+  EXPECT_NE(r.message.find("nothing"), std::string::npos);
+  EXPECT_LT(std::abs(liftedBy()), 0.005);
+}
+
+}  // namespace
+}  // namespace nudge::robot
