@@ -92,6 +92,31 @@ TEST(CorrectiveOffset, RandomRotationIs25DegAboutAnAxisPerpendicularToTheApproac
   EXPECT_LT(axis_sum.norm() / 200.0, 0.15);  // no preferred direction
 }
 
+// A flip of the colliding jaw halves this and every later offset; the direction follows the jaw.
+TEST(CorrectionSequence, HalvesTheStepWhenTheCollidingJawFlips) {
+  CorrectionSequence seq(ReactionStrategy::kTranslate, ReactionConfig{}, 1);
+  EXPECT_TRUE(seq.next(0).translation().isApprox(Eigen::Vector3d(0, -0.025, 0), 1e-12));
+  EXPECT_TRUE(seq.next(0).translation().isApprox(Eigen::Vector3d(0, -0.025, 0), 1e-12));
+  EXPECT_TRUE(seq.next(1).translation().isApprox(Eigen::Vector3d(0, 0.0125, 0), 1e-12));
+  EXPECT_DOUBLE_EQ(seq.scale(), 0.5);
+  EXPECT_TRUE(seq.next(1).translation().isApprox(Eigen::Vector3d(0, 0.0125, 0), 1e-12));
+  EXPECT_TRUE(seq.next(0).translation().isApprox(Eigen::Vector3d(0, -0.00625, 0), 1e-12));
+  // Rotations are scaled in angle about the same pivot.
+  const ReactionConfig c;
+  CorrectionSequence rot(ReactionStrategy::kRotate, c, 1);
+  EXPECT_NEAR(angleDeg(rot.next(1)), 25.0, 1e-9);
+  const Eigen::Isometry3d half = rot.next(0);
+  EXPECT_NEAR(angleDeg(half), 12.5, 1e-9);
+  const Eigen::Vector3d pivot(0, 0, c.pivot_z_m);
+  EXPECT_TRUE(moved(half, pivot).isApprox(pivot, 1e-12));
+  // The thesis's fixed steps with reversal_scale = 1.
+  ReactionConfig fixed;
+  fixed.reversal_scale = 1.0;
+  CorrectionSequence f(ReactionStrategy::kTranslate, fixed, 1);
+  f.next(0);
+  EXPECT_TRUE(f.next(1).translation().isApprox(Eigen::Vector3d(0, 0.025, 0), 1e-12));
+}
+
 TEST(CorrectiveOffset, NamesAndBadInput) {
   for (const char* n : {"random", "translate", "rotate", "combined"})
     EXPECT_STREQ(toString(parseReactionStrategy(n)), n);

@@ -101,6 +101,8 @@ std::string ReactionConfig::validate() const {
     return fault(t, "combined_deg", combined_deg, "in [0, 90]");
   if (!nonNegative(combined_m)) return fault(t, "combined_m", combined_m, ">= 0 and finite");
   if (!std::isfinite(pivot_z_m)) return fault(t, "pivot_z_m", pivot_z_m, "finite");
+  if (!(reversal_scale > 0 && reversal_scale <= 1))
+    return fault(t, "reversal_scale", reversal_scale, "in (0, 1]");
   return {};
 }
 
@@ -137,6 +139,58 @@ Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
     case ReactionStrategy::kRandomRotation: break;
   }
   return Eigen::Isometry3d::Identity();
+}
+
+grasp::GripperModel toGripperModel(const HandGeometry& hand) {
+  grasp::GripperModel g;
+  g.max_width_m = hand.max_width_m;
+  g.pad_half_m = hand.fingertip_half_m;
+  g.pad_center_z_m = hand.fingertip_center_z_m;
+  g.finger_half_m = hand.finger_half_m;
+  g.finger_center_z_m = hand.finger_center_z_m;
+  g.palm_half_m = hand.palm_half_m;
+  g.palm_center_z_m = hand.palm_center_z_m;
+  g.forearm_radius_m = hand.forearm_radius_m;
+  g.forearm_length_m = hand.forearm_length_m;
+  return g;
+}
+
+GraspTarget GraspTarget::fromCandidate(const grasp::GraspCandidate& c, double object_extent_m) {
+  GraspTarget t;
+  t.X_WG = c.X_WG;
+  t.X_WG_pregrasp = c.X_WG_pregrasp;
+  t.width_m = c.width_m;
+  t.object_extent_m = object_extent_m;
+  return t;
+}
+
+CorrectionSequence::CorrectionSequence(ReactionStrategy strategy, const ReactionConfig& config,
+                                       std::uint64_t seed)
+    : strategy_(strategy), config_(config), rng_(std::make_unique<Rng>(seed)) {
+  const std::string error = config.validate();
+  NUDGE_CHECK(error.empty(), error);
+}
+
+CorrectionSequence::~CorrectionSequence() = default;
+
+Eigen::Isometry3d CorrectionSequence::next(int colliding_jaw) {
+  const Eigen::Isometry3d full = correctiveOffset(strategy_, colliding_jaw, config_, *rng_);
+  if (strategy_ != ReactionStrategy::kRandomRotation && colliding_jaw >= 0 && last_jaw_ >= 0 &&
+      colliding_jaw != last_jaw_)
+    scale_ *= config_.reversal_scale;
+  if (colliding_jaw >= 0) last_jaw_ = colliding_jaw;
+  if (scale_ == 1.0) return full;
+  // The same motion scaled: translation times scale, rotation angle times scale.
+  const Eigen::AngleAxisd aa(full.linear());
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = Eigen::AngleAxisd(scale_ * aa.angle(), aa.axis()).toRotationMatrix();
+  // Keep the pivot fixed: a rotation about a point p is R x + (p - R p); scale that translation
+  // part consistently by recomputing it for the scaled rotation, then add the scaled pure shift.
+  const Eigen::Vector3d pivot(0, 0, config_.pivot_z_m);
+  const Eigen::Vector3d rot_shift = pivot - full.linear() * pivot;
+  const Eigen::Vector3d pure_shift = full.translation() - rot_shift;
+  X.translation() = (pivot - X.linear() * pivot) + scale_ * pure_shift;
+  return X;
 }
 
 int jawFromWrench(const Wrench& wrench, const Eigen::Isometry3d& X_WG, double min_torque_Nm) {
@@ -185,7 +239,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   mc.object_extent_m = target.object_extent_m;
   mc.track_hand = mc.track_hand && config.vision;
   CollisionMonitor monitor(hand, mc);
-  Rng rng(config.seed);
+  CorrectionSequence corrections(config.strategy, config.reaction, config.seed);
 
   GraspExecutionResult result;
   const double width = std::clamp(target.width_m, 0.0, robot.maxGripperWidth());
@@ -275,7 +329,8 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
          << approach + 1 << ')';
       return abandon(GraspExecutionResult::Outcome::kGaveUp, os.str());
     }
-    e.offset = correctiveOffset(config.strategy, e.colliding_jaw, config.reaction, rng);
+    e.offset = corrections.next(e.colliding_jaw);
+    e.offset_scale = corrections.scale();
     ++result.corrections;
     // 1. Straight back along the approach; 2. back again with half the offset applied.
     const Eigen::Isometry3d stop = robot.sense().X_WG;

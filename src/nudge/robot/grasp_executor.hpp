@@ -35,9 +35,11 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "nudge/grasp/grasp_planner.hpp"
 #include "nudge/robot/camera.hpp"
 #include "nudge/robot/collision_monitor.hpp"
 #include "nudge/robot/hand_geometry.hpp"
@@ -71,6 +73,12 @@ struct ReactionConfig {
   /// The rotations turn the hand about the x axis through this point on G's z axis [m]: the
   /// palm centre of robot::HandGeometry (-0.112 m), where a wrist turns the hand.
   double pivot_z_m = -0.112;
+  /// (Beyond the thesis) When the colliding jaw flips between two corrections, the offset
+  /// overshot: this and every later offset is scaled by this factor (a bisection on the error).
+  /// With §5.2.2's fixed steps (1.0) a lateral error between the clearance and the step makes
+  /// the jaws collide in turn for ever: a 1.5 cm error corrected by 2.5 cm leaves -1 cm, the other
+  /// jaw collides, +2.5 cm brings back 1.5 cm. 0.5 halves the remaining error at each flip.
+  double reversal_scale = 0.5;
 
   std::string validate() const;  ///< empty if valid, else the field at fault
 };
@@ -82,9 +90,31 @@ struct ReactionConfig {
 Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
                                    const ReactionConfig& config, Rng& rng);
 
+/// The offsets of the successive corrections of one grasp (§5.2.2 with reversal_scale, above).
+class CorrectionSequence {
+ public:
+  /// Throws nudge::Error for an invalid config.
+  CorrectionSequence(ReactionStrategy strategy, const ReactionConfig& config, std::uint64_t seed);
+  ~CorrectionSequence();
+  /// The offset of the next correction for a collision of `colliding_jaw` (as correctiveOffset).
+  Eigen::Isometry3d next(int colliding_jaw);
+  /// The factor applied to the last offset (1 until the first flip of the colliding jaw).
+  double scale() const { return scale_; }
+
+ private:
+  ReactionStrategy strategy_;
+  ReactionConfig config_;
+  std::unique_ptr<Rng> rng_;
+  int last_jaw_ = -1;
+  double scale_ = 1.0;
+};
+
 /// The jaw a wrist wrench points to (header comment): 0 thumb, 1 finger, -1 if the torque about
 /// x_G is below min_torque_Nm.
 int jawFromWrench(const Wrench& wrench, const Eigen::Isometry3d& X_WG, double min_torque_Nm = 0.02);
+
+/// The planner's gripper model from the robot's CAD of its hand (same numbers, same frame G).
+grasp::GripperModel toGripperModel(const HandGeometry& hand);
 
 /// A grasp to execute: the planner's output (grasp/grasp_planner.hpp) in robot terms.
 struct GraspTarget {
@@ -92,6 +122,9 @@ struct GraspTarget {
   Eigen::Isometry3d X_WG_pregrasp = Eigen::Isometry3d::Identity();  ///< start of the approach
   double width_m = 0.08;          ///< jaw opening during the approach
   double object_extent_m = 0.12;  ///< largest object extent: the monitor's window size (§5.1.3)
+
+  /// The target of a planned grasp; `object_extent_m` as above.
+  static GraspTarget fromCandidate(const grasp::GraspCandidate& c, double object_extent_m);
 };
 
 /// Options of executeGrasp().
@@ -139,6 +172,7 @@ struct GraspCollisionEvent {
   bool jaw_from_vision = false;  ///< the jaw came from the visual localization (§5.2.1)
   Eigen::Isometry3d X_WG_believed = Eigen::Isometry3d::Identity();  ///< where the hand stopped
   Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();         ///< the corrective offset
+  double offset_scale = 1.0;  ///< CorrectionSequence::scale() of this offset
   double wrist_force_n = 0;
   MonitorResult monitor;  ///< the monitor's result of the frame that fired
   /// The colour frame that fired (BGR), for reports.
