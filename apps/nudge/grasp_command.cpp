@@ -33,8 +33,10 @@ Run registerEvalGrasp(CLI::App& eval) {
       "planned on their models and executed with the collision monitor; forced calibration error, "
       "attempts without a collision set aside; success after at most k = 1..5 corrections. "
       "--realistic: the default calibration error, first-try and final success");
-  sub->add_option("--strategy", o->strategy, "Reaction: random (baseline), translate, rotate, combined")
-      ->check(CLI::IsMember({"random", "translate", "rotate", "combined"}))
+  sub->add_option("--strategy", o->strategy,
+                  "Reaction: random (baseline), translate, rotate, combined (§5.2.2) or tracked "
+                  "(the calibration error measured by the hand tracker)")
+      ->check(CLI::IsMember({"random", "translate", "rotate", "combined", "tracked"}))
       ->capture_default_str();
   sub->add_option("--trials", o->trials,
                   "Trials: objects x poses (rounded up to whole poses per object)")

@@ -118,7 +118,7 @@ TEST(CorrectionSequence, HalvesTheStepWhenTheCollidingJawFlips) {
 }
 
 TEST(CorrectiveOffset, NamesAndBadInput) {
-  for (const char* n : {"random", "translate", "rotate", "combined"})
+  for (const char* n : {"random", "translate", "rotate", "combined", "tracked"})
     EXPECT_STREQ(toString(parseReactionStrategy(n)), n);
   EXPECT_THROW(parseReactionStrategy("wiggle"), Error);
   Rng rng(1);
@@ -132,6 +132,37 @@ TEST(CorrectiveOffset, NamesAndBadInput) {
   e = {};
   e.retreat_m = 0;
   EXPECT_NE(e.validate().find("retreat_m"), std::string::npos);
+}
+
+// The target of a top-down grasp 3 cm below the top of a 6 x 4 x 12 cm box: the pads' front
+// (1.4 cm ahead of G) first reaches the top 4.4 cm before the grasp pose; the extent is 12 cm.
+TEST(GraspTarget, FirstContactAndExtentFromThePlannedPoints) {
+  std::vector<Eigen::Vector3f> box;
+  for (float x = -0.03f; x <= 0.0301f; x += 0.005f)
+    for (float y = -0.02f; y <= 0.0201f; y += 0.005f)
+      for (float z : {0.75f, 0.87f}) box.emplace_back(0.5f + x, y, z);
+  grasp::GraspCandidate c;
+  c.X_WG.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  c.X_WG.translation() = Eigen::Vector3d(0.5, 0, 0.84);
+  c.X_WG_pregrasp = c.X_WG * Eigen::Translation3d(0, 0, -0.1);
+  c.width_m = 0.08;
+  const GraspTarget t = GraspTarget::fromCandidate(c, box, toGripperModel(HandGeometry{}));
+  EXPECT_NEAR(t.first_contact_m, 0.014 + 0.03, 1e-6);
+  EXPECT_NEAR(t.object_extent_m, 0.12, 1e-6);
+  EXPECT_DOUBLE_EQ(t.width_m, 0.08);
+  EXPECT_TRUE(t.X_WG_pregrasp.isApprox(c.X_WG_pregrasp));
+}
+
+TEST(MeanPose, AveragesTranslationsAndRotations) {
+  Eigen::Isometry3d a = Eigen::Isometry3d::Identity(), b = a;
+  a.translation() = Eigen::Vector3d(0.01, 0, 0);
+  b.translation() = Eigen::Vector3d(0.03, 0.02, 0);
+  a.linear() = Eigen::AngleAxisd(0.1, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  b.linear() = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Isometry3d m = meanPose({a, b});
+  EXPECT_TRUE(m.translation().isApprox(Eigen::Vector3d(0.02, 0.01, 0), 1e-12));
+  EXPECT_NEAR(Eigen::AngleAxisd(m.linear()).angle(), 0.2, 1e-9);
+  EXPECT_TRUE(meanPose({}).isApprox(Eigen::Isometry3d::Identity()));
 }
 
 TEST(JawFromWrench, TorqueSignNamesTheJaw) {

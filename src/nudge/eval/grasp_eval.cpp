@@ -96,7 +96,6 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
-  const double extent = (hi - lo).maxCoeff();
 
   // What the head camera sees, the object's own pixels removed: the obstacles.
   robot.lookAt(0.5 * (lo + hi).cast<double>());
@@ -139,9 +138,12 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
   ec.seed = scene.seed * 7919 + scene.calibration_seed;
   const robot::GraspExecutionResult r =
       robot::executeGrasp(robot, camera, world->handGeometry(),
-                          robot::GraspTarget::fromCandidate(best, extent), ec, config.monitor);
+                          robot::GraspTarget::fromCandidate(best, input.object_W.points_W,
+                                                            robot::toGripperModel(world->handGeometry())),
+                          ec, config.monitor);
   a.outcome = r.outcome;
   a.collisions = static_cast<int>(r.collisions.size());
+  a.ignored_far = r.ignored_far;
   a.corrections = r.corrections;
   const std::vector<Eigen::Vector3f> model_points = input.object_W.points_W;
   const robot::HandGeometry& hand = world->handGeometry();
@@ -324,6 +326,7 @@ void writeGraspEvalJson(const GraspEvalResult& result, const GraspEvalConfig& co
                           {"collisions", a.collisions},
                           {"vision_collisions", a.vision_collisions},
                           {"ft_collisions", a.ft_collisions},
+                          {"ignored_far_vision", a.ignored_far},
                           {"collision_records", records(a)},
                           {"corrections", a.corrections},
                           {"lifted", a.lifted},

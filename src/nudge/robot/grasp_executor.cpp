@@ -67,17 +67,19 @@ const char* toString(ReactionStrategy strategy) {
     case ReactionStrategy::kTranslate: return "translate";
     case ReactionStrategy::kRotate: return "rotate";
     case ReactionStrategy::kCombined: return "combined";
+    case ReactionStrategy::kTracked: return "tracked";
   }
   return "?";
 }
 
 ReactionStrategy parseReactionStrategy(const std::string& name) {
   for (ReactionStrategy s : {ReactionStrategy::kRandomRotation, ReactionStrategy::kTranslate,
-                             ReactionStrategy::kRotate, ReactionStrategy::kCombined}) {
+                             ReactionStrategy::kRotate, ReactionStrategy::kCombined,
+                             ReactionStrategy::kTracked}) {
     if (name == toString(s)) return s;
   }
   throw Error("unknown reaction strategy '" + name +
-              "' (expected random, translate, rotate or combined)");
+              "' (expected random, translate, rotate, combined or tracked)");
 }
 
 const char* toString(GraspExecutionResult::Outcome outcome) {
@@ -132,7 +134,8 @@ Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
     return rotationAboutPivot(Eigen::Vector3d::UnitX(), -s * deg2rad(deg), config.pivot_z_m);
   };
   switch (strategy) {
-    case ReactionStrategy::kTranslate: return translation(config.translate_m);
+    case ReactionStrategy::kTranslate:
+    case ReactionStrategy::kTracked: return translation(config.translate_m);
     case ReactionStrategy::kRotate: return rotation(config.rotate_deg);
     case ReactionStrategy::kCombined:
       return translation(config.combined_m) * rotation(config.combined_deg);
@@ -155,12 +158,30 @@ grasp::GripperModel toGripperModel(const HandGeometry& hand) {
   return g;
 }
 
-GraspTarget GraspTarget::fromCandidate(const grasp::GraspCandidate& c, double object_extent_m) {
+GraspTarget GraspTarget::fromCandidate(const grasp::GraspCandidate& c,
+                                       const std::vector<Eigen::Vector3f>& object_W,
+                                       const grasp::GripperModel& gripper) {
   GraspTarget t;
   t.X_WG = c.X_WG;
   t.X_WG_pregrasp = c.X_WG_pregrasp;
   t.width_m = c.width_m;
-  t.object_extent_m = object_extent_m;
+  Eigen::Vector3f lo = Eigen::Vector3f::Constant(std::numeric_limits<float>::max()), hi = -lo;
+  const Eigen::Isometry3d X_GW = c.X_WG.inverse();
+  // The gripper's envelope across the approach (palm and open jaws), widened by 1 cm.
+  const double half_x = std::max(gripper.palm_half_m.x(), gripper.pad_half_m.x()) + 0.01;
+  const double half_y = std::max(gripper.palm_half_m.y(),
+                                 0.5 * c.width_m + 2.0 * gripper.pad_half_m.y()) + 0.01;
+  const double front_z = gripper.pad_center_z_m + gripper.pad_half_m.z();
+  double first = 0;
+  for (const Eigen::Vector3f& p : object_W) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+    const Eigen::Vector3d q = X_GW * p.cast<double>();
+    if (std::abs(q.x()) <= half_x && std::abs(q.y()) <= half_y)
+      first = std::max(first, front_z - q.z());  // travel left when the front reaches q
+  }
+  t.object_extent_m = object_W.empty() ? 0.12 : static_cast<double>((hi - lo).maxCoeff());
+  t.first_contact_m = first;
   return t;
 }
 
@@ -193,6 +214,23 @@ Eigen::Isometry3d CorrectionSequence::next(int colliding_jaw) {
   return X;
 }
 
+Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses) {
+  Eigen::Isometry3d mean = Eigen::Isometry3d::Identity();
+  if (poses.empty()) return mean;
+  Eigen::Vector3d t = Eigen::Vector3d::Zero();
+  Eigen::Vector4d q_sum = Eigen::Vector4d::Zero();
+  const Eigen::Quaterniond q0(poses.front().linear());
+  for (const Eigen::Isometry3d& X : poses) {
+    t += X.translation();
+    Eigen::Quaterniond q(X.linear());
+    if (q.dot(q0) < 0) q.coeffs() = -q.coeffs();
+    q_sum += q.coeffs();
+  }
+  mean.translation() = t / static_cast<double>(poses.size());
+  mean.linear() = Eigen::Quaterniond(q_sum.normalized()).toRotationMatrix();
+  return mean;
+}
+
 int jawFromWrench(const Wrench& wrench, const Eigen::Isometry3d& X_WG, double min_torque_Nm) {
   const double torque_x = X_WG.linear().col(0).dot(wrench.torque_W_Nm);
   if (!(std::abs(torque_x) >= min_torque_Nm)) return -1;
@@ -222,6 +260,8 @@ std::string GraspExecutorConfig::validate() const {
   if (!nonNegative(hold_s)) return fault(t, "hold_s", hold_s, ">= 0 and finite");
   if (!nonNegative(min_held_width_m))
     return fault(t, "min_held_width_m", min_held_width_m, ">= 0 and finite");
+  if (!nonNegative(position_uncertainty_m))
+    return fault(t, "position_uncertainty_m", position_uncertainty_m, ">= 0 and finite");
   if (!positive(frame_period_s)) return fault(t, "frame_period_s", frame_period_s, "> 0");
   if (!positive(move_timeout_s)) return fault(t, "move_timeout_s", move_timeout_s, "> 0");
   return {};
@@ -286,12 +326,23 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     MonitorResult fired;
     cv::Mat fired_frame;
     bool collided = false;
+    std::vector<Eigen::Isometry3d> measured;  // tracked^-1 * believed per tracked frame
     const MoveResult r = move(X_WG, config.approach_speed_m_per_s, config.approach_max_force_N,
                               [&](const Proprioception& p) {
                                 RgbdFrame frame;
                                 if (config.vision) frame = camera.capture();
                                 MonitorResult m = monitor.update(frame, p);
                                 ++result.frames;
+                                const double left =
+                                    (X_WG.translation() - p.X_WG.translation()).dot(X_WG.linear().col(2));
+                                if (m.collision && m.source == collision::CollisionSource::kVision &&
+                                    left > target.first_contact_m + config.position_uncertainty_m) {
+                                  ++result.ignored_far;
+                                  m.collision = false;
+                                }
+                                if (m.tracker_status == collision::HandTrackStatus::kTracked &&
+                                    m.status == MonitorStatus::kOk)
+                                  measured.push_back(m.X_WG.inverse() * p.X_WG);
                                 monitor_ms += m.ms.total_ms;
                                 if (!m.collision) return true;
                                 fired = std::move(m);
@@ -331,6 +382,15 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     }
     e.offset = corrections.next(e.colliding_jaw);
     e.offset_scale = corrections.scale();
+    if (config.strategy == ReactionStrategy::kTracked && !measured.empty()) {
+      // The last frames (up to 15, half a second) before the collision: the tracker has
+      // converged, and they are the frames nearest to the object.
+      const std::size_t n = std::min<std::size_t>(measured.size(), 15);
+      e.measured_error = meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
+      e.measured_frames = static_cast<int>(n);
+      e.offset = X_WG.inverse() * (target.X_WG * e.measured_error);
+      e.offset_scale = 1.0;
+    }
     ++result.corrections;
     // 1. Straight back along the approach; 2. back again with half the offset applied.
     const Eigen::Isometry3d stop = robot.sense().X_WG;

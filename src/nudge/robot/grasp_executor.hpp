@@ -35,6 +35,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -57,8 +58,15 @@ enum class ReactionStrategy {
   kTranslate,       ///< translate_m towards the colliding jaw, perpendicular to the approach
   kRotate,          ///< rotate_deg turning the colliding jaw away from the object
   kCombined,        ///< combined_deg rotation + combined_m translation, both as above
+  /// (Beyond the thesis) The hand tracker's own measurement of the calibration error: the grasp
+  /// pose becomes planned pose * E_hat, where E_hat = tracked^-1 * believed averaged over the
+  /// tracked frames of the approach (the error is a fixed offset, sim_robot.hpp), so that the
+  /// true hand reaches the planned pose. The thesis servoed the hand position visually during
+  /// the approach (§6.3.2); here the measurement is used only after a collision, so that the
+  /// protocol of §6.3.2 still applies. Without tracked frames: kTranslate.
+  kTracked,
 };
-/// "random", "translate", "rotate" or "combined".
+/// "random", "translate", "rotate", "combined" or "tracked".
 const char* toString(ReactionStrategy strategy);
 /// The inverse of toString(); throws nudge::Error naming the accepted values.
 ReactionStrategy parseReactionStrategy(const std::string& name);
@@ -84,7 +92,7 @@ struct ReactionConfig {
 };
 
 /// The corrective offset X_GG' of one reaction (§5.2.2), to compose on the right of the grasp
-/// pose (X_WG' = X_WG * offset). `colliding_jaw`: 0 thumb (at -y of G), 1 finger (+y); -1
+/// pose (X_WG' = X_WG * offset). kTracked (which needs the tracker) gives kTranslate's offset. `colliding_jaw`: 0 thumb (at -y of G), 1 finger (+y); -1
 /// (unknown) falls back to a random jaw for the informed strategies. `rng` drives the random
 /// rotation and the fallback. Throws nudge::Error for an invalid config.
 Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
@@ -123,8 +131,18 @@ struct GraspTarget {
   double width_m = 0.08;          ///< jaw opening during the approach
   double object_extent_m = 0.12;  ///< largest object extent: the monitor's window size (§5.1.3)
 
-  /// The target of a planned grasp; `object_extent_m` as above.
-  static GraspTarget fromCandidate(const grasp::GraspCandidate& c, double object_extent_m);
+  /// How far before the grasp pose (along the approach) the gripper can first touch the object
+  /// [m]; infinity = anywhere. A visual collision reported while the hand is still further than
+  /// this plus GraspExecutorConfig::position_uncertainty_m from the grasp pose cannot be the
+  /// object's and is ignored (the wrist F/T is always believed).
+  double first_contact_m = std::numeric_limits<double>::infinity();
+
+  /// The target of a planned grasp on `object_W` (the points it was planned on): the extent is
+  /// the largest side of their bounding box, first_contact_m the approach travel left when the
+  /// pads' front or the palm first reaches one of them (gripper envelope widened by 1 cm).
+  static GraspTarget fromCandidate(const grasp::GraspCandidate& c,
+                                   const std::vector<Eigen::Vector3f>& object_W,
+                                   const grasp::GripperModel& gripper);
 };
 
 /// Options of executeGrasp().
@@ -153,6 +171,10 @@ struct GraspExecutorConfig {
   double hold_s = 2.0;
   /// The jaws closed on nothing (or lost the object) when their opening is at most this [m].
   double min_held_width_m = 0.004;
+  /// How far the true hand may be from where proprioception puts it [m] (calibration and
+  /// kinematic error): widens GraspTarget::first_contact_m. 3 cm: above the 2 cm of the forced
+  /// evaluation and the 1 cm of the default world.
+  double position_uncertainty_m = 0.03;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
@@ -172,6 +194,10 @@ struct GraspCollisionEvent {
   bool jaw_from_vision = false;  ///< the jaw came from the visual localization (§5.2.1)
   Eigen::Isometry3d X_WG_believed = Eigen::Isometry3d::Identity();  ///< where the hand stopped
   Eigen::Isometry3d offset = Eigen::Isometry3d::Identity();         ///< the corrective offset
+  /// kTracked: the calibration error measured by the tracker (identity otherwise) and over how
+  /// many frames it was averaged.
+  Eigen::Isometry3d measured_error = Eigen::Isometry3d::Identity();
+  int measured_frames = 0;
   double offset_scale = 1.0;  ///< CorrectionSequence::scale() of this offset
   double wrist_force_n = 0;
   MonitorResult monitor;  ///< the monitor's result of the frame that fired
@@ -194,11 +220,15 @@ struct GraspExecutionResult {
   double closed_width_m = 0;  ///< jaw opening after closing
   double held_width_m = 0;    ///< jaw opening after the hold
   int frames = 0;             ///< frames the monitor checked
+  int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
   double monitor_ms_mean = 0;  ///< mean CollisionMonitor::update() time
   std::string message;        ///< what happened, one line
   bool held() const { return outcome == Outcome::kHeld; }
 };
 /// "held", "closed_on_nothing", "dropped", "gave_up".
+/// The mean of rigid transforms (translations averaged, rotations by the normalized sum of
+/// same-hemisphere quaternions); identity for none.
+Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses);
 const char* toString(GraspExecutionResult::Outcome outcome);
 
 /// Executes `target` (header comment). The hand is left lifted and holding on success; on every
