@@ -47,6 +47,12 @@ find_package(Threads REQUIRED)
 add_subdirectory(src)
 add_subdirectory(apps)
 
+# libFuzzer targets over the parsers of outside input (fuzz/README.md, scripts/fuzz.sh); clang only.
+option(NUDGE_FUZZ "Build the libFuzzer targets under fuzz/ (needs clang)" OFF)
+if(NUDGE_FUZZ)
+  add_subdirectory(fuzz)
+endif()
+
 if(NUDGE_BUILD_TESTS)
   enable_testing()
   find_package(GTest REQUIRED)
