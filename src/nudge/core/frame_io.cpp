@@ -69,7 +69,9 @@ bool readFramePose(const fs::path& dir, const std::string& name, Eigen::Isometry
   NUDGE_CHECK(j.is_object() && j.contains("frames") && j["frames"].is_array(), file.string(),
               ": expected an object with a 'frames' array");
   for (const Json& f : j["frames"]) {
-    if (!f.is_object() || f.value("frame", std::string()) != name) continue;
+    if (!f.is_object() || !f.contains("frame") || !f["frame"].is_string() ||
+        f["frame"].get<std::string>() != name)
+      continue;
     const auto m = jsonField<std::array<double, 16>>(f, "T_cam0_from_cam", file);
     const std::string what = file.string() + ": frame " + name;
     *X_C0C = fromRowMajor(m, what.c_str());

@@ -1,6 +1,10 @@
 #include "nudge/core/image_io.hpp"
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdint>
+#include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -11,8 +15,34 @@ namespace nudge {
 namespace fs = std::filesystem;
 
 namespace {
+/// Largest image side accepted [px]: camera.json's limit. A 69-byte PNG may claim 30000 x 30000
+/// pixels, and the decoder would allocate gigabytes for it.
+constexpr std::uint32_t kMaxSidePx = 16384;
+
+/// Checks the PNG signature and the IHDR size before anything is decoded (cv::imread would also
+/// decode JPEG, TIFF, WebP, ... from a file named .png).
+void checkPngHeader(const fs::path& file) {
+  std::ifstream in(file, std::ios::binary);
+  std::array<unsigned char, 24> h{};
+  in.read(reinterpret_cast<char*>(h.data()), h.size());
+  static constexpr std::array<unsigned char, 8> kSignature{0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  NUDGE_CHECK(in.gcount() == static_cast<std::streamsize>(h.size()) &&
+                  std::equal(kSignature.begin(), kSignature.end(), h.begin()),
+              file.string(), ": not a PNG file");
+  NUDGE_CHECK(h[12] == 'I' && h[13] == 'H' && h[14] == 'D' && h[15] == 'R', file.string(),
+              ": not a PNG file (no IHDR chunk first)");
+  auto be32 = [&](int at) {
+    return (std::uint32_t{h[at]} << 24) | (std::uint32_t{h[at + 1]} << 16) |
+           (std::uint32_t{h[at + 2]} << 8) | std::uint32_t{h[at + 3]};
+  };
+  const std::uint32_t w = be32(16), ht = be32(20);
+  NUDGE_CHECK(w >= 1 && ht >= 1 && w <= kMaxSidePx && ht <= kMaxSidePx, file.string(),
+              ": PNG size ", w, "x", ht, " outside 1..", kMaxSidePx, " px");
+}
+
 cv::Mat readAny(const fs::path& file) {
   NUDGE_CHECK(fs::is_regular_file(file), file.string(), ": file not found");
+  checkPngHeader(file);
   cv::Mat image;
   try {
     image = cv::imread(file.string(), cv::IMREAD_UNCHANGED);

@@ -15,6 +15,9 @@ Json readJsonFile(const fs::path& file) {
     return Json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     NUDGE_FAIL(file.string(), ": invalid JSON at byte ", e.byte);
+  } catch (const nlohmann::json::exception&) {
+    // e.g. out_of_range 406: a number beyond double's range (1e400).
+    NUDGE_FAIL(file.string(), ": invalid JSON (a number out of range)");
   }
 }
 

@@ -3,7 +3,10 @@
 #include <array>
 #include <cmath>
 #include <cstdio>
+#include <cstdint>
+#include <limits>
 #include <sstream>
+#include <utility>
 
 #include "nudge/core/check.hpp"
 #include "nudge/core/files.hpp"
@@ -64,7 +67,12 @@ int readInt(const Json& j, const char* key, const fs::path& file, const std::str
   const Json& v = j.at(key);
   NUDGE_CHECK(v.is_number_integer(), file.string(), ": ", where, ": field '", key,
               "' must be an integer, not ", v.type_name());
-  return v.get<int>();
+  NUDGE_CHECK(!v.is_number_unsigned() || v.get<std::uint64_t>() <=
+                  static_cast<std::uint64_t>(std::numeric_limits<int>::max()),
+              file.string(), ": ", where, ": field '", key, "' is out of range");
+  NUDGE_CHECK(v.is_number_unsigned() || std::in_range<int>(v.get<std::int64_t>()), file.string(),
+              ": ", where, ": field '", key, "' is out of range");
+  return static_cast<int>(v.get<std::int64_t>());
 }
 
 }  // namespace
