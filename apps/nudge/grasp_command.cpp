@@ -23,6 +23,7 @@ Run registerEvalGrasp(CLI::App& eval) {
     std::uint64_t seed = 1;
     std::string objects_dir;
     bool realistic = false;
+    std::string model = "known";
     int max_corrections = 5;
     std::string json;
   };
@@ -48,6 +49,11 @@ Run registerEvalGrasp(CLI::App& eval) {
                   "of it); default: the built-in procedural set, one object per scene");
   sub->add_flag("--realistic", o->realistic,
                 "No forcing: the default calibration error, every attempt counted");
+  sub->add_option("--model", o->model,
+                  "Plan on the known model (§6.3.2) or on the symmetry completion (ch. 4) of the "
+                  "object's pixels in the camera frame")
+      ->check(CLI::IsMember({"known", "completed"}))
+      ->capture_default_str();
   sub->add_option("--max-corrections", o->max_corrections, "Corrections before giving up")
       ->check(CLI::Range(0, 50))
       ->capture_default_str();
@@ -63,6 +69,7 @@ Run registerEvalGrasp(CLI::App& eval) {
       config.poses = 1;
     }
     config.realistic = o->realistic;
+    config.model = o->model == "known" ? eval::GraspModel::kKnown : eval::GraspModel::kCompleted;
     config.executor.max_corrections = o->max_corrections;
     if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(std::filesystem::absolute(std::filesystem::path(o->json)).parent_path());

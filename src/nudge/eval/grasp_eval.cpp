@@ -11,7 +11,9 @@
 #include "nudge/core/json_io.hpp"
 #include "nudge/core/rng.hpp"
 #include "nudge/core/triangle_mesh.hpp"
+#include "nudge/eval/shape_eval.hpp"
 #include "nudge/geometry/point_cloud.hpp"
+#include "nudge/shape/symmetry_completion.hpp"
 #include "nudge/sim/object_set.hpp"
 #include "nudge/sim/sim_robot.hpp"
 #include "nudge/sim/world.hpp"
@@ -87,18 +89,8 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
   sim::SimRobot robot(*world);
   sim::SimCamera camera(*world);
 
-  // The known model at its (true) pose; its largest extent sizes the monitor's window.
-  const TriangleMesh mesh = readObj(object.asset.visual);
-  PointCloud model = sampleWithNormals(mesh, config.model_points, scene.seed)
-                         .transformed(object.X_WO);
-  Eigen::Vector3f lo = Eigen::Vector3f::Constant(1e9f), hi = -lo;
-  for (const Eigen::Vector3f& p : model.points_W) {
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
-  }
-
   // What the head camera sees, the object's own pixels removed: the obstacles.
-  robot.lookAt(0.5 * (lo + hi).cast<double>());
+  robot.lookAt(object.X_WO * (0.5 * (object.asset.bbox_min + object.asset.bbox_max)));
   robot.wait(2.0);
   const RgbdFrame frame = camera.capture();
   const cv::Mat instances = world->renderInstances();
@@ -110,6 +102,25 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
     const Eigen::Vector2i px = organized.cloud.pixels[i];
     if (instances.at<std::uint16_t>(px.y(), px.x()) != object.instance) keep.push_back(i);
   }
+
+  // The object: the known model at its (true) pose, or the completion of its visible pixels.
+  PointCloud model;
+  if (config.model == GraspModel::kKnown) {
+    model = sampleWithNormals(readObj(object.asset.visual), config.model_points, scene.seed)
+                .transformed(object.X_WO);
+  } else {
+    CompletionInput completion;
+    completion.views.push_back(maskView(frame, instances, object.instance, config.mask_stride));
+    completion.scene_R = organized.cloud.points_W;
+    const CompletionResult c = completeShape(completion);
+    if (c.status != CompletionStatus::kCompleted) {
+      a.message = "no completed shape: " + c.message;
+      a.seconds = secondsSince(t0);
+      return a;
+    }
+    model = PointCloud::fromPoints(c.points_R);
+  }
+  a.model_points = static_cast<int>(model.size());
   grasp::GraspInput input;
   input.object_W = std::move(model);
   input.scene_W = organized.cloud.subset(keep);
@@ -184,6 +195,10 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
 
 }  // namespace
 
+const char* toString(GraspModel model) {
+  return model == GraspModel::kKnown ? "known" : "completed";
+}
+
 std::string GraspEvalConfig::validate() const {
   std::ostringstream os;
   if (poses < 1 || poses > 1000) os << "poses = " << poses << " must be in [1, 1000]";
@@ -196,6 +211,8 @@ std::string GraspEvalConfig::validate() const {
   else if (max_attempts < 1 || max_attempts > 100)
     os << "max_attempts = " << max_attempts << " must be in [1, 100]";
   else if (model_points < 100) os << "model_points = " << model_points << " must be >= 100";
+  else if (mask_stride < 1 || mask_stride > 16)
+    os << "mask_stride = " << mask_stride << " must be in [1, 16]";
   else if (std::string e = planner.validate(); !e.empty()) os << e;
   else if (std::string e2 = executor.validate(); !e2.empty()) os << e2;
   else if (std::string e3 = monitor.validate(); !e3.empty()) os << e3;
@@ -317,6 +334,7 @@ void writeGraspEvalJson(const GraspEvalResult& result, const GraspEvalConfig& co
     for (const GraspAttempt& a : t.attempts)
       attempts.push_back({{"calibration_seed", a.calibration_seed},
                           {"planned", a.planned},
+                          {"model_points", a.model_points},
                           {"plan_message", a.plan_message},
                           {"plan_ms", a.plan_ms},
                           {"grasp_score", a.grasp_score},
@@ -342,6 +360,7 @@ void writeGraspEvalJson(const GraspEvalResult& result, const GraspEvalConfig& co
   }
   writeJsonFile(file, Json{{"strategy", robot::toString(result.strategy)},
                            {"mode", result.realistic ? "realistic" : "forced"},
+                           {"model", toString(config.model)},
                            {"trials", result.trials},
                            {"success_after", success},
                            {"first_try_success", result.first_try_success},

@@ -32,6 +32,13 @@
 
 namespace nudge::eval {
 
+/// What the grasp is planned on.
+enum class GraspModel {
+  kKnown,      ///< the object's mesh sample at its true pose (§6.3.2: known objects)
+  kCompleted,  ///< the symmetry completion (ch. 4) of its pixels in the head camera's frame
+};
+const char* toString(GraspModel model);  ///< "known" or "completed"
+
 /// Options of evaluateGrasp().
 struct GraspEvalConfig {
   std::filesystem::path objects_dir;  ///< empty = the built-in procedural set (one per scene)
@@ -51,6 +58,10 @@ struct GraspEvalConfig {
   int max_attempts = 6;
   /// Points of the known model's sample.
   int model_points = 4000;
+  /// kCompleted: the object's ground-truth mask (the segmentation's stand-in, as `eval shape
+  /// --input gt-mask`) at this pixel stride is completed by symmetry (default config).
+  GraspModel model = GraspModel::kKnown;
+  int mask_stride = 2;
   grasp::GraspPlannerConfig planner;
   robot::GraspExecutorConfig executor;
   robot::CollisionMonitorConfig monitor;
@@ -74,6 +85,7 @@ struct GraspCollisionRecord {
 struct GraspAttempt {
   std::uint64_t calibration_seed = 0;
   bool planned = false;
+  int model_points = 0;  ///< points the grasp was planned on
   std::string plan_message;
   double plan_ms = 0;
   double grasp_score = 0, grasp_width_m = 0, grasp_tilt_deg = 0;

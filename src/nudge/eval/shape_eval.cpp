@@ -86,29 +86,6 @@ ShapeScore score(const CompletionInput& input, const TriangleMesh& truth_W,
   return s;
 }
 
-/// One view of instance `instance` from the ground-truth mask of `frame`.
-CompletionView maskView(const RgbdFrame& frame, const cv::Mat& instances, int instance, int stride,
-                        int* visible_px) {
-  CompletionView view;
-  view.camera = frame.camera;
-  view.X_WC = frame.X_WC;
-  view.depth_m = frame.depth_m;
-  int visible = 0;
-  for (int v = 0; v < instances.rows; ++v)
-    for (int u = 0; u < instances.cols; ++u) {
-      if (instances.at<std::uint16_t>(v, u) != instance) continue;
-      ++visible;
-      if (u % stride != 0 || v % stride != 0) continue;
-      const float z = frame.depth_m.at<float>(v, u);
-      if (!(z > 0.0f)) continue;
-      const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(v, u);
-      view.object_W.push_back((frame.X_WC * frame.camera.backProject(u, v, z)).cast<float>(),
-                              Rgb8(bgr[2], bgr[1], bgr[0]), {u, v});
-    }
-  if (visible_px) *visible_px = visible;
-  return view;
-}
-
 std::vector<Eigen::Vector3f> sceneCloud(const RgbdFrame& frame) {
   CloudConfig cloud;
   cloud.pixel_stride = 2;
@@ -347,6 +324,29 @@ Json scoreJson(const ShapeScore& s) {
 }
 
 }  // namespace
+
+CompletionView maskView(const RgbdFrame& frame, const cv::Mat& instances, int instance, int stride,
+                        int* visible_px) {
+  CompletionView view;
+  view.camera = frame.camera;
+  view.X_WC = frame.X_WC;
+  view.depth_m = frame.depth_m;
+  int visible = 0;
+  for (int v = 0; v < instances.rows; ++v)
+    for (int u = 0; u < instances.cols; ++u) {
+      if (instances.at<std::uint16_t>(v, u) != instance) continue;
+      ++visible;
+      if (u % stride != 0 || v % stride != 0) continue;
+      const float z = frame.depth_m.at<float>(v, u);
+      if (!(z > 0.0f)) continue;
+      const cv::Vec3b bgr = frame.color.at<cv::Vec3b>(v, u);
+      view.object_W.push_back((frame.X_WC * frame.camera.backProject(u, v, z)).cast<float>(),
+                              Rgb8(bgr[2], bgr[1], bgr[0]), {u, v});
+    }
+  if (visible_px) *visible_px = visible;
+  return view;
+}
+
 
 ShapeMean meanOf(const std::vector<const ShapeScore*>& scores) {
   ShapeMean m;

@@ -112,6 +112,13 @@ using ShapeProgress = std::function<void(int k, int n, const ObjectShapeResult& 
 /// Runs the evaluation. Throws nudge::Error for an invalid config or object set.
 ShapeEvalResult evaluateShapes(const ShapeEvalConfig& config, const ShapeProgress& progress = {});
 
+/// One completion view of object `instance` from the ground-truth instance mask of `frame`: the
+/// mask's pixels on a `stride` grid with valid depth, in W, with the frame's depth and camera
+/// (the gt-mask input of the evaluation; the grasp evaluation's completed models). `visible_px`
+/// (optional) gets the mask's full pixel count.
+CompletionView maskView(const RgbdFrame& frame, const cv::Mat& instances, int instance, int stride,
+                        int* visible_px = nullptr);
+
 /// The mean of the given scores (those that completed).
 ShapeMean meanOf(const std::vector<const ShapeScore*>& scores);
 
