@@ -10,6 +10,7 @@ packages=(
   libpcl-dev
   libopen3d-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  clang libclang-rt-14-dev
 )
 
 missing=()
