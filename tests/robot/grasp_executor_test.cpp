@@ -257,6 +257,29 @@ TEST_F(GraspInWorldTest, ThumbLandingOnTheCanIsCorrectedTowardsTheThumbAndTheSec
   EXPECT_GT(liftedBy(), 0.08);
 }
 
+// The object check after a collision: the can's own points agree with a frame of the can; after
+// the can was moved 20 cm away, most of them see through to the table behind (measured 0.80: the
+// points of its lowest 2 cm lie within object_gone_m of the table).
+TEST_F(GraspInWorldTest, ContradictedShareTellsWhetherTheObjectIsStillThere) {
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  std::vector<Eigen::Vector3f> can;
+  for (const Eigen::Vector3d& v : readObj(can_.asset.visual).vertices)
+    can.push_back((can_.X_WO * v).cast<float>());
+  robot.lookAt(centre_);
+  robot.wait(2.0);
+  const double there = contradictedShare(camera.capture(), can, 0.02);
+  EXPECT_GE(there, 0.0);
+  EXPECT_LT(there, 0.05);
+  Eigen::Isometry3d away = can_.X_WO;
+  away.translation().y() += 0.20;
+  world_->setObjectPose(can_.instance, away);
+  world_->step(10);
+  EXPECT_GT(contradictedShare(camera.capture(), can, 0.02), 0.7);
+  RgbdFrame empty;
+  EXPECT_EQ(contradictedShare(empty, can, 0.02), -1.0);
+}
+
 TEST_F(GraspInWorldTest, GraspBesideTheCanClosesOnNothingAndReportsIt) {
   sim::SimRobot robot(*world_);
   sim::SimCamera camera(*world_);

@@ -88,6 +88,7 @@ const char* toString(GraspExecutionResult::Outcome outcome) {
     case GraspExecutionResult::Outcome::kClosedOnNothing: return "closed_on_nothing";
     case GraspExecutionResult::Outcome::kDropped: return "dropped";
     case GraspExecutionResult::Outcome::kGaveUp: return "gave_up";
+    case GraspExecutionResult::Outcome::kObjectLost: return "object_lost";
   }
   return "?";
 }
@@ -182,6 +183,7 @@ GraspTarget GraspTarget::fromCandidate(const grasp::GraspCandidate& c,
   }
   t.object_extent_m = object_W.empty() ? 0.12 : static_cast<double>((hi - lo).maxCoeff());
   t.first_contact_m = first;
+  t.object_W = object_W;
   return t;
 }
 
@@ -212,6 +214,25 @@ Eigen::Isometry3d CorrectionSequence::next(int colliding_jaw) {
   const Eigen::Vector3d pure_shift = full.translation() - rot_shift;
   X.translation() = (pivot - X.linear() * pivot) + scale_ * pure_shift;
   return X;
+}
+
+double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector3f>& object_W,
+                         double gone_m) {
+  if (frame.depth_m.empty() || frame.depth_m.type() != CV_32FC1) return -1;
+  const Eigen::Isometry3d X_CW = frame.X_WC.inverse();
+  int seen = 0, contradicted = 0;
+  for (const Eigen::Vector3f& p : object_W) {
+    const Eigen::Vector3d p_C = X_CW * p.cast<double>();
+    const auto uv = frame.camera.project(p_C);
+    if (!uv) continue;
+    const int u = static_cast<int>(std::lround(uv->x())), v = static_cast<int>(std::lround(uv->y()));
+    if (u < 0 || v < 0 || u >= frame.depth_m.cols || v >= frame.depth_m.rows) continue;
+    const float z = frame.depth_m.at<float>(v, u);
+    if (!(z > 0.0f)) continue;
+    ++seen;
+    if (z > p_C.z() + gone_m) ++contradicted;
+  }
+  return seen > 0 ? static_cast<double>(contradicted) / seen : -1.0;
 }
 
 Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses) {
@@ -260,6 +281,9 @@ std::string GraspExecutorConfig::validate() const {
   if (!nonNegative(hold_s)) return fault(t, "hold_s", hold_s, ">= 0 and finite");
   if (!nonNegative(min_held_width_m))
     return fault(t, "min_held_width_m", min_held_width_m, ">= 0 and finite");
+  if (!positive(object_gone_m)) return fault(t, "object_gone_m", object_gone_m, "> 0 and finite");
+  if (!(object_lost_share > 0 && object_lost_share <= 1))
+    return fault(t, "object_lost_share", object_lost_share, "in (0, 1]");
   if (!nonNegative(position_uncertainty_m))
     return fault(t, "position_uncertainty_m", position_uncertainty_m, ">= 0 and finite");
   if (!positive(frame_period_s)) return fault(t, "frame_period_s", frame_period_s, "> 0");
@@ -405,6 +429,19 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     move(retreat2, config.retreat_speed_m_per_s, config.transit_max_force_N);
     // 3. The offset applies to the grasp pose from now on.
     X_WG = corrected;
+    // Is the object still there? (Points behind the hand are occluded, not contradicted.)
+    if (!target.object_W.empty() && config.vision) {
+      robot.wait(config.settle_s);
+      const double share = contradictedShare(camera.capture(), target.object_W, config.object_gone_m);
+      if (share > config.object_lost_share) {
+        result.X_WG_final = X_WG;
+        std::ostringstream os;
+        os.precision(2);
+        os << "the object left the planned grasp after collision " << approach + 1 << " ("
+           << share * 100.0 << " % of its points in view see through to a surface behind)";
+        return abandon(GraspExecutionResult::Outcome::kObjectLost, os.str());
+      }
+    }
   }
   result.X_WG_final = X_WG;
   result.monitor_ms_mean = result.frames > 0 ? monitor_ms / result.frames : 0.0;

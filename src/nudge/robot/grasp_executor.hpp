@@ -136,6 +136,10 @@ struct GraspTarget {
   /// this plus GraspExecutorConfig::position_uncertainty_m from the grasp pose cannot be the
   /// object's and is ignored (the wrist F/T is always believed).
   double first_contact_m = std::numeric_limits<double>::infinity();
+  /// The object's points the grasp was planned on (optional): after every collision the robot
+  /// checks them against a new frame, and gives up with kObjectLost when most of those in view
+  /// lie in front of the surface now seen there (the object was knocked away or over).
+  std::vector<Eigen::Vector3f> object_W;
 
   /// The target of a planned grasp on `object_W` (the points it was planned on): the extent is
   /// the largest side of their bounding box, first_contact_m the approach travel left when the
@@ -175,6 +179,12 @@ struct GraspExecutorConfig {
   /// kinematic error): widens GraspTarget::first_contact_m. 3 cm: above the 2 cm of the forced
   /// evaluation and the 1 cm of the default world.
   double position_uncertainty_m = 0.03;
+  /// Object check after a collision (GraspTarget::object_W): a point is contradicted when the
+  /// surface seen along its line of sight lies more than object_gone_m behind it (2 cm: beyond
+  /// the depth noise and a nudge of a few mm); the object is lost when more than
+  /// object_lost_share of the points in view are contradicted.
+  double object_gone_m = 0.02;
+  double object_lost_share = 0.5;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
@@ -212,6 +222,7 @@ struct GraspExecutionResult {
     kClosedOnNothing, ///< the jaws closed to (almost) zero at the grasp pose
     kDropped,         ///< closed on something, but lost it during the lift or hold
     kGaveUp,          ///< max_corrections reached, or a transit move was blocked
+    kObjectLost,      ///< after a collision the object is no longer where it was planned
   };
   Outcome outcome = Outcome::kGaveUp;
   int corrections = 0;                       ///< corrective reactions executed
@@ -225,7 +236,12 @@ struct GraspExecutionResult {
   std::string message;        ///< what happened, one line
   bool held() const { return outcome == Outcome::kHeld; }
 };
-/// "held", "closed_on_nothing", "dropped", "gave_up".
+/// "held", "closed_on_nothing", "dropped", "gave_up", "object_lost".
+/// Share of `object_W` (points in view with valid depth) that `frame` contradicts: the surface
+/// seen at their pixel lies more than gone_m behind them. -1 if none is in view.
+double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector3f>& object_W,
+                         double gone_m);
+
 /// The mean of rigid transforms (translations averaged, rotations by the normalized sum of
 /// same-hemisphere quaternions); identity for none.
 Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses);
