@@ -306,6 +306,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   CorrectionSequence corrections(config.strategy, config.reaction, config.seed);
 
   GraspExecutionResult result;
+  double monitor_ms = 0;  // summed CollisionMonitor::update() times
   const double width = std::clamp(target.width_m, 0.0, robot.maxGripperWidth());
   auto move = [&](const Eigen::Isometry3d& X, double speed, double max_force,
                   const MoveObserver& observer = {}) {
@@ -320,6 +321,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   auto abandon = [&](GraspExecutionResult::Outcome outcome, const std::string& why) {
     result.outcome = outcome;
     result.message = why;
+    result.monitor_ms_mean = result.frames > 0 ? monitor_ms / result.frames : 0.0;
     robot.setGripper(width);
     const Proprioception p = robot.sense();
     Eigen::Isometry3d up = alongApproach(p.X_WG, -config.retreat_m * 2.0);
@@ -343,7 +345,6 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   }
 
   Eigen::Isometry3d X_WG = target.X_WG;  // the grasp pose, corrected as collisions occur
-  double monitor_ms = 0;
   for (int approach = 0;; ++approach) {
     monitor.reset();
     robot.wait(config.settle_s);
