@@ -426,6 +426,99 @@ TEST(CollisionDetector, ReportedStates) {
 }
 
 // No hand motion direction (approach along the line of sight): the window is centred on the hand.
+// Hand-coupled motion (the hand's shadow): a patch in the window that moves with the hand's own
+// relative flow in every check of a move is never a collision once the detector is given the
+// history (as CollisionMonitor does), in the warm-up of the move (current marks) and after it
+// (marks of >= 2 previous checks); the same checks without history fire on it in all 12, which
+// is what nudge eval collision measured before (the shadow's false positives).
+TEST(CollisionDetector, HandCoupledMotionIsNotACollision) {
+  const HandScene scene;
+  const cv::Rect shadow(332, 250, 40, 32);  // in the window, beside the hand point
+  std::vector<std::vector<Eigen::Vector2d>> history;
+  int moving = 0, fired_with = 0, fired_without = 0;
+  for (int check = 0; check < 12; ++check) {
+    cv::Mat flow = field(panTilt(0.3 * check, -0.2), 0.2, 300 + check);
+    scene.paintHand(flow);  // hand: ego + (4, 0)
+    movePatch(flow, shadow, {4.0, 0.0});
+    CollisionInput in = scene.input(flow);
+    const CollisionResult bare = detectCollision(in);
+    fired_without += bare.vision_collision ? 1 : 0;
+    in.hand_coupled_history = history;
+    in.hand_moving_checks = moving;
+    const CollisionResult r = detectCollision(in);
+    ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+    EXPECT_TRUE(r.hand_moves);
+    EXPECT_NEAR(r.hand_relative_flow_px.x(), 4.0, 0.1);
+    EXPECT_NEAR(r.hand_relative_flow_px.y(), 0.0, 0.1);
+    EXPECT_FALSE(r.vision_collision) << "check " << check << ": " << r.message;
+    fired_with += r.vision_collision ? 1 : 0;
+    // The shadow's vectors are marked: 5 x 4 grid points of the patch.
+    EXPECT_GE(r.hand_coupled_offsets_px.size(), 16u) << check;
+    history.push_back(r.hand_coupled_offsets_px);
+    if (history.size() > 8) history.erase(history.begin());
+    moving = r.hand_moves ? moving + 1 : 0;
+  }
+  EXPECT_EQ(fired_with, 0);
+  EXPECT_EQ(fired_without, 12);
+}
+
+// An object that the moving hand begins to push moves with the hand too, but it was at rest in
+// the previous checks: after the warm-up it fires on its first moving check, also when one
+// previous check marked it (coupled_min_checks = 2), and not any more once two did.
+TEST(CollisionDetector, OnsetOfMotionBesideMovingHandFires) {
+  const HandScene scene;
+  const cv::Rect object(332, 250, 40, 32);
+  std::vector<std::vector<Eigen::Vector2d>> history;
+  int moving = 0;
+  auto check = [&](bool object_moves, std::uint64_t seed) {
+    cv::Mat flow = field(translation(2.0, -1.0), 0.2, seed);
+    scene.paintHand(flow);
+    if (object_moves) movePatch(flow, object, {4.0, 0.0});
+    CollisionInput in = scene.input(flow);
+    in.hand_coupled_history = history;
+    in.hand_moving_checks = moving;
+    const CollisionResult r = detectCollision(in);
+    history.push_back(r.hand_coupled_offsets_px);
+    if (history.size() > 8) history.erase(history.begin());
+    moving = r.hand_moves ? moving + 1 : 0;
+    return r;
+  };
+  for (int k = 0; k < 8; ++k) {  // the hand moves, the object rests: no marks on it
+    const CollisionResult r = check(false, 400 + static_cast<std::uint64_t>(k));
+    EXPECT_FALSE(r.vision_collision) << r.message;
+    EXPECT_LE(r.hand_coupled_offsets_px.size(), 2u) << "noise marks only";
+  }
+  const CollisionResult first = check(true, 410);
+  EXPECT_TRUE(first.vision_collision) << first.message;
+  const CollisionResult second = check(true, 411);  // one previous check marked it
+  EXPECT_TRUE(second.vision_collision) << second.message;
+  const CollisionResult third = check(true, 412);  // two did: it moves with the hand now
+  EXPECT_FALSE(third.vision_collision) << third.message;
+  ASSERT_FALSE(third.motions.empty());
+  EXPECT_TRUE(third.motions.front().hand_coupled);
+  EXPECT_GT(third.motions.front().coupled_share, 0.9);
+}
+
+// A resting hand couples nothing: with marks all over the window from a previous move, an
+// object displaced beside the still hand (the §6.3.1 setup) fires, and no marks are made.
+TEST(CollisionDetector, RestingHandNeverSuppresses) {
+  const HandScene scene;
+  const cv::Rect object(332, 250, 40, 32);
+  std::vector<Eigen::Vector2d> everywhere;
+  for (int v = -60; v <= 60; v += 8)
+    for (int u = -20; u <= 100; u += 8) everywhere.emplace_back(u, v);
+  cv::Mat flow = field(translation(2.0, -1.0), 0.2, 500);  // no paintHand: the hand rests
+  movePatch(flow, object, {2.0, 0.0});
+  CollisionInput in = scene.input(flow);
+  in.hand_coupled_history = {everywhere, everywhere, everywhere};
+  in.hand_moving_checks = 10;
+  const CollisionResult r = detectCollision(in);
+  EXPECT_FALSE(r.hand_moves);
+  EXPECT_LT(r.hand_relative_flow_px.norm(), 0.1);
+  EXPECT_TRUE(r.hand_coupled_offsets_px.empty());
+  EXPECT_TRUE(r.vision_collision) << r.message;
+}
+
 TEST(CollisionDetector, WindowPlacement) {
   const HandScene scene;
   const cv::Mat flow = field(translation(1.0, 1.0), 0.2, 91);
@@ -501,6 +594,15 @@ TEST(CollisionDetector, InvalidConfigThrows) {
   c = {};
   c.ft_threshold_n = -1.0;
   expectField(c, "ft_threshold_n");
+  c = {};
+  c.coupled_min_checks = 0;
+  expectField(c, "coupled_min_checks");
+  c = {};
+  c.coupled_fraction = 0.0;
+  expectField(c, "coupled_fraction");
+  c = {};
+  c.min_hand_vectors = 0;
+  expectField(c, "min_hand_vectors");
 }
 
 // ---- End to end: real optical flow of a rendered scene -------------------------------------

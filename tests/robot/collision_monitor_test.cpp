@@ -103,6 +103,39 @@ TEST_F(CollisionMonitorTest, HeadMotionWithoutContactIsNotACollision) {
   world_->setHeadTarget(p.head_pan_rad, p.head_tilt_rad);
 }
 
+// The hand's shadow on the table moves with the hand, beside it, in the window (scene 102 of
+// nudge eval collision, where it made most of the false positives): without the hand-coupled
+// test (coupled_memory_checks = 0 leaves only the warm-up of a move) 8 cm approaches towards
+// each object that stop 2 cm short fire on it; with the default they do not.
+TEST(CollisionMonitorShadowTest, ShadowOfTheApproachingHandIsNotACollision) {
+  sim::SceneConfig sc;
+  sc.seed = 102;
+  sc.count = 3;
+  sc.layout = sim::Layout::kSpread;
+  auto world = sim::World::create(sc);
+  sim::SimRobot robot(*world);
+  auto count = [&](int memory) {
+    CollisionMonitorConfig c;
+    c.coupled_memory_checks = memory;
+    CollisionMonitor monitor(world->handGeometry(), c);
+    int vision = 0;
+    for (const sim::GroundTruthObject& o : world->objects()) {
+      if (!o.on_table) continue;
+      std::vector<MonitorResult> approach;
+      eval::approachBeside(*world, robot, monitor, o.instance, 0.02, 0.05, 0, 0.08, 0.05,
+                           1.0 / 30.0, &approach);
+      for (const MonitorResult& r : approach) vision += r.detection.vision_collision ? 1 : 0;
+    }
+    return vision;
+  };
+  const int without = count(0), with = count(8);
+  std::printf("  vision detections in the approaches: %d without the hand-coupled test, %d with\n",
+              without, with);
+  EXPECT_GT(without, 0);
+  EXPECT_EQ(with, 0);
+  EXPECT_EQ(world->warningCount(), 0);
+}
+
 TEST_F(CollisionMonitorTest, BadFramesAreReportedNotThrown) {
   sim::SimRobot robot(*world_);
   CollisionMonitor monitor(world_->handGeometry());
@@ -154,6 +187,9 @@ TEST(CollisionMonitorConfigTest, InvalidConfigNamesTheField) {
   c.object_extent_m = -1;
   EXPECT_NE(c.validate().find("object_extent_m"), std::string::npos);
   EXPECT_THROW(CollisionMonitor(HandGeometry{}, c), Error);
+  c = {};
+  c.coupled_memory_checks = -1;
+  EXPECT_NE(c.validate().find("coupled_memory_checks"), std::string::npos);
 }
 
 TEST(CollisionMonitorConfigTest, HandModelFromGeometryKeepsTheCadNumbers) {

@@ -95,6 +95,14 @@ std::array<double, 8> fitQuadraticEgoMotion(const Samples& s, cv::Size size, int
   return out;
 }
 
+/// The quadratic ego-motion model's flow at pixel (u, v) of an image of `size` (header comment).
+Eigen::Vector2d egoFlow(const std::array<double, 8>& a, double u, double v, cv::Size size) {
+  const double scale = 0.5 * std::max(size.width, size.height);
+  const double x = (u - 0.5 * size.width) / scale, y = (v - 0.5 * size.height) / scale;
+  return {a[0] + a[1] * x + a[2] * y + a[6] * x * x + a[7] * x * y,
+          a[3] + a[4] * x + a[5] * y + a[6] * x * y + a[7] * y * y};
+}
+
 CollisionResult finish(CollisionResult r, VisionStatus status, const std::string& why) {
   r.vision_status = status;
   r.vision_collision = false;
@@ -176,6 +184,19 @@ std::string CollisionConfig::validate() const {
     bad("min_relative_motion_px", min_relative_motion_px, "finite and >= 0");
   if (!(min_relative_motion_sigma >= 0.0 && std::isfinite(min_relative_motion_sigma)))
     bad("min_relative_motion_sigma", min_relative_motion_sigma, "finite and >= 0");
+  if (min_hand_vectors < 1) bad("min_hand_vectors", min_hand_vectors, ">= 1");
+  if (!(coupled_min_hand_motion_px >= 0.0 && std::isfinite(coupled_min_hand_motion_px)))
+    bad("coupled_min_hand_motion_px", coupled_min_hand_motion_px, "finite and >= 0");
+  if (!(coupled_mark_sigma >= 0.0 && std::isfinite(coupled_mark_sigma)))
+    bad("coupled_mark_sigma", coupled_mark_sigma, "finite and >= 0");
+  if (!(coupled_radius_px >= 0.0 && std::isfinite(coupled_radius_px)))
+    bad("coupled_radius_px", coupled_radius_px, "finite and >= 0");
+  if (!(coupled_min_hand_motion_sigma >= 0.0 && std::isfinite(coupled_min_hand_motion_sigma)))
+    bad("coupled_min_hand_motion_sigma", coupled_min_hand_motion_sigma, "finite and >= 0");
+  if (coupled_min_checks < 1) bad("coupled_min_checks", coupled_min_checks, ">= 1");
+  if (coupled_warmup_checks < 0) bad("coupled_warmup_checks", coupled_warmup_checks, ">= 0");
+  if (!(coupled_fraction > 0.0 && coupled_fraction <= 1.0))
+    bad("coupled_fraction", coupled_fraction, "in (0, 1]");
   if (!(ft_threshold_n > 0.0)) bad("ft_threshold_n", ft_threshold_n, "> 0 (infinity disables)");
   if (os.tellp() == 0) {
     if (const std::string e = xmeans.validate(); !e.empty()) os << "CollisionConfig.xmeans: " << e;
@@ -270,18 +291,26 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   }
 
   // Sample the flow on the grid over the whole image (n_i counts the whole image, §5.1.3).
-  Samples s;
+  // The hand's own vectors (inside the undilated mask) are kept aside for its relative flow.
+  Samples s, hand_s;
   const int stride = config.grid_stride_px;
   double max_flow = 0.0;
   for (int v = stride / 2; v < size.height; v += stride) {
     const cv::Vec2f* f = in.flow.ptr<cv::Vec2f>(v);
     const unsigned char* ig = ignore.empty() ? nullptr : ignore.ptr<unsigned char>(v);
+    const unsigned char* hm = in.ignore_mask.empty() ? nullptr : in.ignore_mask.ptr<unsigned char>(v);
     const unsigned char* va = in.valid_mask.empty() ? nullptr : in.valid_mask.ptr<unsigned char>(v);
     for (int u = stride / 2; u < size.width; u += stride) {
-      if (ig != nullptr && ig[u] != 0) continue;
       if (va != nullptr && va[u] == 0) continue;
       const double fx = f[u][0], fy = f[u][1];
       if (!std::isfinite(fx) || !std::isfinite(fy)) continue;
+      if (hm != nullptr && hm[u] != 0) {
+        hand_s.u.push_back(u);
+        hand_s.v.push_back(v);
+        hand_s.fx.push_back(fx);
+        hand_s.fy.push_back(fy);
+      }
+      if (ig != nullptr && ig[u] != 0) continue;
       s.u.push_back(u);
       s.v.push_back(v);
       s.fx.push_back(fx);
@@ -329,6 +358,18 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     sigma = std::max(config.flow_noise_floor_px, median(e) / kRayleighMedian);
   }
   r.residual_sigma_px = sigma;
+
+  // The hand's own relative flow (for the hand-coupled test of this and the next check).
+  r.num_hand_vectors = hand_s.size();
+  if (config.ego_motion == EgoMotionModel::kQuadratic && hand_s.size() >= config.min_hand_vectors) {
+    std::vector<double> hx(hand_s.u.size()), hy(hand_s.u.size());
+    for (int i = 0; i < hand_s.size(); ++i) {
+      const Eigen::Vector2d e = egoFlow(r.ego_params, hand_s.u[i], hand_s.v[i], size);
+      hx[static_cast<size_t>(i)] = hand_s.fx[i] - e.x();
+      hy[static_cast<size_t>(i)] = hand_s.fy[i] - e.y();
+    }
+    r.hand_relative_flow_px = Eigen::Vector2d(median(hx), median(hy));
+  }
   r.motion_threshold_px =
       std::max(config.min_relative_motion_px, config.min_relative_motion_sigma * sigma);
 
@@ -412,6 +453,55 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     m.centroid_px /= m.n;
     m.relative_flow_px /= m.n;
   }
+
+  // Hand-coupled motions (header comment): mark this check's window vectors that move with the
+  // hand, and test each motion against the marks of the previous checks.
+  const Eigen::Vector2d h = r.hand_relative_flow_px;
+  r.hand_moves = h.allFinite() &&
+                 h.norm() >= std::max(config.coupled_min_hand_motion_px,
+                                      config.coupled_min_hand_motion_sigma * sigma);
+  if (r.hand_moves) {
+    const double min_mark = config.coupled_mark_sigma * sigma;
+    for (int i = 0; i < n; ++i) {
+      if (!s.in_window[i]) continue;
+      const Eigen::Vector2d rel(rx[i], ry[i]);
+      if (rel.norm() >= min_mark && rel.dot(h) > 0.5 * h.squaredNorm())
+        r.hand_coupled_offsets_px.emplace_back(s.u[i] - hand.x(), s.v[i] - hand.y());
+    }
+  }
+  if (r.hand_moves && in.hand_moving_checks >= 0) {
+    // Previous checks' marks, and in the warm-up of a move this check's own.
+    const bool warmup = in.hand_moving_checks < config.coupled_warmup_checks;
+    std::vector<const std::vector<Eigen::Vector2d>*> lists;
+    for (const auto& l : in.hand_coupled_history) lists.push_back(&l);
+    if (warmup) lists.push_back(&r.hand_coupled_offsets_px);
+    const int min_checks = warmup ? 1 : config.coupled_min_checks;
+    const double r2 = config.coupled_radius_px * config.coupled_radius_px;
+    std::vector<int> near(static_cast<size_t>(num_groups), 0);
+    for (int i = 0; i < n; ++i) {
+      const int g = group[static_cast<size_t>(xm.labels[i])];
+      if (g < 0 || !s.in_window[i]) continue;
+      const Eigen::Vector2d offset(s.u[i] - hand.x(), s.v[i] - hand.y());
+      int hits = 0;
+      for (const auto* l : lists) {
+        for (const Eigen::Vector2d& mark : *l) {
+          if ((mark - offset).squaredNorm() <= r2) {
+            ++hits;
+            break;
+          }
+        }
+        if (hits >= min_checks) break;
+      }
+      if (hits >= min_checks) ++near[static_cast<size_t>(g)];
+    }
+    for (int g = 0; g < num_groups; ++g) {
+      FlowMotion& m = r.motions[static_cast<size_t>(g)];
+      if (m.a == 0) continue;
+      m.coupled_share = static_cast<double>(near[static_cast<size_t>(g)]) / m.a;
+      m.hand_coupled = m.coupled_share >= config.coupled_fraction;
+    }
+  }
+
   // Largest first (ties by first cluster), then the cluster -> motion indices.
   std::stable_sort(r.motions.begin(), r.motions.end(),
                    [](const FlowMotion& a, const FlowMotion& b) { return a.n > b.n; });
@@ -423,8 +513,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // most window vectors (ties: the larger window fraction) is the collision.
   for (int g = 0; g < num_groups; ++g) {
     FlowMotion& m = r.motions[static_cast<size_t>(g)];
-    m.collision =
-        m.window_fraction > config.min_window_fraction && m.a >= config.min_cluster_vectors;
+    m.collision = m.window_fraction > config.min_window_fraction &&
+                  m.a >= config.min_cluster_vectors && !m.hand_coupled;
     if (!m.collision) continue;
     if (r.colliding_motion < 0) {
       r.colliding_motion = g;

@@ -40,6 +40,29 @@
 // - Hand and arm pixels (the ignore mask, from the hand tracker) are dilated by
 //   mask_dilation_px so that the flow bleeding over the hand's outline is ignored too; pixels
 //   where the flow has no texture to rest on (FlowResult::valid) can be ignored as well.
+// - Hand-coupled motion. The false positives of nudge eval collision (0.44 of the approaches
+//   with seed 1, 0.625 with seeds 100-111) were, dumped frame by frame, the hand's *shadow* on
+//   the table and on the objects: it lies beside the hand, outside its mask, in the window, and
+//   moves with the hand (mean relative flow within ~0.3 px of the hand's own). The thesis's
+//   remark that the object "will move in a similar way as the hand" rules out dropping what
+//   moves like the hand in the same frame (a pushed object does), so the test is temporal: a
+//   collision is the onset of motion of something that did not move with the hand before.
+//   Each check marks its window vectors that move with the hand (relative flow >= 3 sigma_r and
+//   nearer to the hand's own relative flow, measured inside the hand mask, than to rest), as
+//   offsets from the hand point (the shadow keeps its place relative to the hand); a motion
+//   whose window vectors lie mostly near marks of >= 2 of the previous checks (the monitor
+//   keeps 8) is hand_coupled and never a collision. In the first checks of a move (the speed
+//   ramp, before the memory has seen the shadow) the current marks count instead. The test runs
+//   only while the hand moves (>= 0.3 px against the ego-motion), so a displacement beside a
+//   resting hand (§6.3.1) is never suppressed, and only with a history
+//   (CollisionInput::hand_moving_checks >= 0), so a single stateless call behaves as before.
+//   Measured: 27 vision detections in 3 approaches of scene 102 without it, 0 with
+//   (collision_monitor_test); nudge eval collision, see robot/collision_monitor.hpp.
+//   Tried and not kept: comparing a motion's flow with the previous flow at the same pixels
+//   (one frame is too noisy at shadow edges: 12 of 80 shadow frames remained in seeds 100-103);
+//   keeping only the normal flow on edges against the along-edge errors of fast head motion
+//   (the rest of the false positives, at the head's reversal): it split moving objects into
+//   normal-flow directions and cost 0.17 of the 5 and 10 mm detections and 0.33 at 90 deg.
 // The vision decision is OR-ed with the wrist force (§5: tactile/force sensing is what vision
 // complements): CollisionResult::source says which fired.
 
@@ -131,6 +154,50 @@ struct CollisionConfig {
   /// 3 keeps them out when the flow is noisier than min_relative_motion_px suggests.
   double min_relative_motion_sigma = 3.0;
 
+  /// Hand-coupled motion (header comment): the hand's own relative flow is the component-wise
+  /// median over the flow vectors inside the (undilated) ignore mask; fewer than this many
+  /// usable vectors there and it is unknown (NaN), which turns the test off. 8: the median of 8
+  /// vectors of DIS's ~0.15 px noise is good to ~0.07 px, well below the 0.3 px below.
+  int min_hand_vectors = 8;
+  /// The hand-coupled test (and the marking of places that move with the hand) runs only while
+  /// the hand moves at least this much against the ego-motion [px]: what moves with the hand
+  /// is at rest when the hand is (the displacements of §6.3.1 beside a resting hand are never
+  /// suppressed). 0.3 px is twice flow_noise_floor_px; the 0.15 s speed ramp of a move raises
+  /// the hand's image motion by ~0.35 px per frame, so the marks start a frame before a shadow
+  /// reaches min_relative_motion_px.
+  double coupled_min_hand_motion_px = 0.3;
+  /// ... and at least this many residual spreads sigma_r: the hand's relative flow is only as
+  /// good as the ego-motion fit. 2: seed 200 of nudge eval collision, a 5 mm displacement at
+  /// 45 deg beside the resting hand disturbed the fit (sigma_r 0.53 px) and gave the hand a
+  /// relative flow of 0.42 px, which, counted as motion, suppressed the detection.
+  double coupled_min_hand_motion_sigma = 2.0;
+  /// A window vector is marked as moving with the hand when its relative flow r is at least
+  /// this many sigma_r long and nearer to the hand's relative flow h than to rest
+  /// (r . h > |h|^2 / 2). 3: a vector at rest passes by noise with a probability of ~0.5 %
+  /// (the Rayleigh tail beyond 3 sigma, halved by the direction).
+  double coupled_mark_sigma = 3.0;
+  /// A window vector lies where things moved with the hand when marks of at least
+  /// coupled_min_checks previous checks (CollisionInput::hand_coupled_history, relative to the
+  /// hand point) lie within coupled_radius_px of it. 8 px = the grid stride: a mark covers its
+  /// own grid point and its four neighbours, the ~1 px jitter of the tracked hand point
+  /// included.
+  double coupled_radius_px = 8.0;
+  /// 2: the hand's shadow is marked in nearly every check of a move, an object that the hand
+  /// has just begun to push in one (measured on a light push, seed 103: 15 of the object's
+  /// vectors were marked on the frame before its motion formed a cluster of >= 6 window vectors;
+  /// with 1 that push was missed).
+  int coupled_min_checks = 2;
+  /// During the first coupled_warmup_checks checks of a hand motion (CollisionInput::
+  /// hand_moving_checks below it) the memory has not seen the shadow yet; then this check's own
+  /// marks count, and one check suffices: whatever moves with the hand at the start of a move
+  /// is taken to move with it (a grasp approach starts from a pregrasp pose clear of the
+  /// object, §5). 5: the 0.15 s speed ramp of a move is 4.5 frames at 30 frames/s, in which a
+  /// shadow grows from rest to the hand's speed.
+  int coupled_warmup_checks = 5;
+  /// A motion is hand-coupled when at least this fraction of its window vectors lie where
+  /// things moved with the hand. 0.5: most of it.
+  double coupled_fraction = 0.5;
+
   /// The wrist force/torque sensor reports a collision when the tared force exceeds this [N].
   /// 4 N as the push descent's limit (robot/push_executor.hpp): above the < 1 N inertial force
   /// of the arm's move ramps and below what tips a light object over.
@@ -172,6 +239,16 @@ struct CollisionInput {
       Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN())};
   /// Magnitude of the tared wrist force [N]; nullopt when the robot has no F/T sensor.
   std::optional<double> wrist_force_n;
+
+  /// Places relative to hand_px [px] where the flow moved with the hand, one list per previous
+  /// check of this camera stream (their CollisionResult::hand_coupled_offsets_px, e.g. of the
+  /// last 8 checks, robot::CollisionMonitorConfig::coupled_memory_checks); empty = none.
+  std::vector<std::vector<Eigen::Vector2d>> hand_coupled_history;
+  /// How many of the immediately preceding checks saw the hand move (CollisionResult::
+  /// hand_moves), for CollisionConfig::coupled_warmup_checks; -1 (default) = the caller keeps
+  /// no history, which turns the hand-coupled test off (a single check cannot tell a shadow
+  /// from an object pushed along).
+  int hand_moving_checks = -1;
 };
 
 /// Whether the vision test could run on this frame.
@@ -216,7 +293,14 @@ struct FlowMotion {
   double window_fraction = 0;  ///< a_i / n_i
   Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();       ///< mean image position
   Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();  ///< mean flow against ego-motion
-  bool collision = false;  ///< a_i / n_i > min_window_fraction and a_i >= min_cluster_vectors
+  /// Fraction of its window vectors near places that moved with the hand in the previous checks.
+  double coupled_share = 0;
+  /// The hand moves now and coupled_share >= coupled_fraction: it lies where things already
+  /// moved with the hand (its shadow, parts outside the hand model, flow smeared past the
+  /// mask), so it is not an object set moving by a contact. Never a collision.
+  bool hand_coupled = false;
+  /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors and not hand_coupled.
+  bool collision = false;
 };
 
 /// Outcome of detectCollision().
@@ -237,6 +321,18 @@ struct CollisionResult {
   std::array<double, 8> ego_params{};
   double residual_sigma_px = 0.0;     ///< robust spread sigma_r of the flow about the ego-motion
   double motion_threshold_px = 0.0;   ///< relative motion a cluster needs to be distinct
+  /// The hand's own flow relative to the ego-motion [px]: component-wise median over the
+  /// usable vectors inside the ignore mask; NaN with fewer than min_hand_vectors of them.
+  Eigen::Vector2d hand_relative_flow_px =
+      Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+  int num_hand_vectors = 0;  ///< usable vectors inside the ignore mask
+  /// |hand_relative_flow_px| >= max(coupled_min_hand_motion_px, coupled_min_hand_motion_sigma *
+  /// residual_sigma_px): marks were made (and the hand-coupled test ran, given a history).
+  bool hand_moves = false;
+  /// Window vectors of this check that moved with the hand (CollisionConfig::coupled_mark_sigma),
+  /// relative to the hand point [px]: the next checks' CollisionInput::hand_coupled_offsets_px.
+  /// Empty while the hand rests or its flow is unknown.
+  std::vector<Eigen::Vector2d> hand_coupled_offsets_px;
   int k = 0;                          ///< clusters found by X-means
   std::vector<FlowCluster> clusters;  ///< per cluster, X-means order
   int dominant_cluster = -1;          ///< the largest cluster

@@ -61,7 +61,9 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
                           int instance, double gap_m, double width_m, int facing_jaw,
                           double approach_m, double speed_m_per_s, double frame_period_s,
                           double head_pan_rad, double head_tilt_rad,
-                          std::vector<MonitorResult>* results) {
+                          std::vector<MonitorResult>* results,
+                          const CollisionEvalFrameObserver* observer = nullptr,
+                          const char* phase_name = "", std::uint64_t seed = 0) {
   const sim::GroundTruthObject o = findObject(world, instance);
   const robot::HandGeometry& hand = world.handGeometry();
   const Eigen::Vector3d c = boxCentreW(o);
@@ -127,7 +129,9 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
             world.setHeadTarget(pan + sgn * head_pan_rad, tilt + sgn * head_tilt_rad);
           }
         }
-        const MonitorResult r = monitor.update(world.captureFrame(), p);
+        const RgbdFrame frame = world.captureFrame();
+        const MonitorResult r = monitor.update(frame, p);
+        if (observer != nullptr && *observer) (*observer)(phase_name, seed, frame, r);
         if (results != nullptr) results->push_back(r);
         return true;
       },
@@ -188,12 +192,14 @@ HandBesideObject approachBeside(sim::World& world, sim::SimRobot& robot,
 
 MonitorResult displaceAndCheck(sim::World& world, sim::SimRobot& robot,
                                robot::CollisionMonitor& monitor, const HandBesideObject& setup,
-                               const Eigen::Vector3d& d_W) {
+                               const Eigen::Vector3d& d_W, RgbdFrame* displaced_frame) {
   monitor.update(world.captureFrame(), robot.sense());  // a static frame: the base of the flow
   Eigen::Isometry3d X = setup.X_WO;
   X.translation() += d_W;
   world.setObjectPose(setup.instance, X);
-  const MonitorResult r = monitor.update(world.captureFrame(), robot.sense());
+  const RgbdFrame frame = world.captureFrame();
+  const MonitorResult r = monitor.update(frame, robot.sense());
+  if (displaced_frame != nullptr) *displaced_frame = frame;
   world.setObjectPose(setup.instance, setup.X_WO);
   monitor.update(world.captureFrame(), robot.sense());  // the move back, not scored
   return r;
@@ -238,7 +244,8 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
       const HandBesideObject setup =
           approach(*world, robot, monitor, instance, rng.uniform(config.gap_min_m, config.gap_max_m),
                    rng.uniform(config.width_min_m, config.width_max_m), jaw, config.settle_approach_m,
-                   config.approach_speed_m_per_s, config.frame_period_s, 0, 0, &rs);
+                   config.approach_speed_m_per_s, config.frame_period_s, 0, 0, &rs,
+                   &config.frame_observer, "settle", seed);
       record(rs);
       const Eigen::Isometry3d X_WC = world->cameraPose();
       const Eigen::Vector3d z_C = X_WC.linear().col(2);
@@ -246,7 +253,9 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
       Eigen::Vector3d u = away - away.dot(z_C) * z_C;  // in the image plane
       u.normalize();
       auto run = [&](const std::string& kind, double value, const Eigen::Vector3d& d_W) {
-        const MonitorResult r = displaceAndCheck(*world, robot, monitor, setup, d_W);
+        RgbdFrame frame;
+        const MonitorResult r = displaceAndCheck(*world, robot, monitor, setup, d_W, &frame);
+        if (config.frame_observer) config.frame_observer("displacement", seed, frame, r);
         timing.add(r);
         DisplacementTrial t;
         t.trial = k;
@@ -294,7 +303,8 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
         const HandBesideObject setup = approach(
             *world, robot, monitor, instance, rng.uniform(config.fp_gap_min_m, config.fp_gap_max_m),
             rng.uniform(config.width_min_m, config.width_max_m), static_cast<int>(rng.index(2)),
-            config.fp_approach_m, config.approach_speed_m_per_s, config.frame_period_s, pan, tilt, &rs);
+            config.fp_approach_m, config.approach_speed_m_per_s, config.frame_period_s, pan, tilt, &rs,
+            &config.frame_observer, "false_positive", seed);
         record(rs);
         MotionTrial t;
         t.trial = k;
@@ -325,7 +335,7 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
             *world, robot, monitor, instance, rng.uniform(config.gap_min_m, config.gap_max_m),
             rng.uniform(config.width_min_m, config.width_max_m), static_cast<int>(rng.index(2)),
             config.settle_approach_m, config.approach_speed_m_per_s, config.frame_period_s, 0, 0,
-            nullptr);
+            nullptr, &config.frame_observer, "settle", seed);
         const robot::Proprioception start = robot.sense();
         robot::LinearMove push;
         push.X_WG_target = start.X_WG;
@@ -339,7 +349,9 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
         robot.moveLinear(
             push,
             [&](const robot::Proprioception& pr) {
-              const MonitorResult r = monitor.update(world->captureFrame(), pr);
+              const RgbdFrame frame = world->captureFrame();
+              const MonitorResult r = monitor.update(frame, pr);
+              if (config.frame_observer) config.frame_observer("push", seed, frame, r);
               timing.add(r);
               ++t.frames;
               const double moved = (findObject(*world, instance).X_WO.translation() - p0).norm();

@@ -29,6 +29,14 @@
 
 namespace nudge::eval {
 
+/// Sees every frame the monitor checked during evaluateCollision() with its result: `phase` is
+/// "settle" (the approach before (a)/(b)), "displacement" (the scored frame of (a)/(b)),
+/// "false_positive" ((c)) or "push" ((d)); `seed` the trial's scene. For dumping and inspecting
+/// single events (the flow and masks are in MonitorResult::detector_input).
+using CollisionEvalFrameObserver =
+    std::function<void(const std::string& phase, std::uint64_t seed, const RgbdFrame& frame,
+                       const robot::MonitorResult& result)>;
+
 /// Options of evaluateCollision().
 struct CollisionEvalConfig {
   std::filesystem::path objects_dir;  ///< empty = the built-in procedural set
@@ -66,6 +74,7 @@ struct CollisionEvalConfig {
   double frame_period_s = 1.0 / 30.0;  ///< monitor rate during moves (30 frames/s)
   bool run_sensitivity = true, run_angle = true, run_false_positives = true, run_pushes = true;
   robot::CollisionMonitorConfig monitor;
+  CollisionEvalFrameObserver frame_observer;  ///< empty = none
   /// Empty string if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
 };
@@ -97,7 +106,8 @@ HandBesideObject approachBeside(sim::World& world, sim::SimRobot& robot,
 /// starts from the rest pose).
 robot::MonitorResult displaceAndCheck(sim::World& world, sim::SimRobot& robot,
                                       robot::CollisionMonitor& monitor,
-                                      const HandBesideObject& setup, const Eigen::Vector3d& d_W);
+                                      const HandBesideObject& setup, const Eigen::Vector3d& d_W,
+                                      RgbdFrame* displaced_frame = nullptr);
 
 /// One displacement trial.
 struct DisplacementTrial {

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <deque>
 #include <future>
 #include <limits>
 #include <opencv2/core.hpp>
@@ -44,6 +45,8 @@ std::string CollisionMonitorConfig::validate() const {
     os << "look_ahead_m = " << look_ahead_m << " must be finite and > 0";
   } else if (!(std::isfinite(min_motion_m) && min_motion_m >= 0.0)) {
     os << "min_motion_m = " << min_motion_m << " must be finite and >= 0";
+  } else if (coupled_memory_checks < 0 || coupled_memory_checks > 300) {
+    os << "coupled_memory_checks = " << coupled_memory_checks << " must be in [0, 300]";
   }
   return os.str();
 }
@@ -78,6 +81,10 @@ struct CollisionMonitor::Impl {
   cv::Mat prev_hand_mask;   ///< its hand mask (empty if none)
   std::optional<Eigen::Vector3d> prev_believed_p_W;  ///< its believed grasp centre
   std::optional<Eigen::Vector3d> motion_dir_W;       ///< last motion direction (unit)
+  /// Per previous check (oldest first): where the flow moved with the hand, relative to the
+  /// hand point (the detector's hand-coupled test); at most coupled_memory_checks entries.
+  std::deque<std::vector<Eigen::Vector2d>> coupled_marks;
+  int hand_moving_checks = 0;  ///< consecutive checks up to the last one with the hand moving
 
   Impl(const CollisionMonitorConfig& c) : config(c), tracker(c.tracker), flow(c.flow) {}
 };
@@ -100,6 +107,8 @@ void CollisionMonitor::reset() {
   s.prev_hand_mask.release();
   s.prev_believed_p_W.reset();
   s.motion_dir_W.reset();
+  s.coupled_marks.clear();
+  s.hand_moving_checks = 0;
   s.tracker = col::HandTracker(s.config.tracker);
 }
 
@@ -193,6 +202,8 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   if (!s.motion_dir_W) r.motion_dir_W = r.X_WG.linear().col(2);
   else r.motion_dir_W = *s.motion_dir_W;
   if (restart) {
+    s.coupled_marks.clear();
+    s.hand_moving_checks = 0;
     return forceOnly(MonitorStatus::kFrameRestart, "frame size changed from the previous frame");
   }
   if (!have_prev) return forceOnly(MonitorStatus::kFirstFrame, "no previous frame");
@@ -236,7 +247,15 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
     in.jaw_tips_px[j] = track.fingertip_in_image[j] ? track.fingertip_px[j] : Eigen::Vector2d(nan, nan);
   }
   in.wrist_force_n = r.wrist_force_n;
+  in.hand_coupled_history.assign(s.coupled_marks.begin(), s.coupled_marks.end());
+  in.hand_moving_checks = s.hand_moving_checks;
   r.detection = col::detectCollision(in, c.detector);
+  r.detector_input = in;
+  s.hand_moving_checks = r.detection.hand_moves ? s.hand_moving_checks + 1 : 0;
+  if (c.coupled_memory_checks > 0) {
+    s.coupled_marks.push_back(r.detection.hand_coupled_offsets_px);
+    while (static_cast<int>(s.coupled_marks.size()) > c.coupled_memory_checks) s.coupled_marks.pop_front();
+  }
   r.ms.detect_ms = msSince(t_detect);
   r.collision = r.detection.collision;
   r.source = r.detection.source;

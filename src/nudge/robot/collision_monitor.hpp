@@ -23,6 +23,20 @@
 //   (collisionWindowSidePx with object_extent_m at the hand's depth, §5.1.3 footnote 2).
 // - The ignore mask is the union of the tracked hand masks of the previous and the current
 //   frame: flow vectors sit at the previous frame's pixels, and the hand moved in between.
+// - The detector's hand-coupled test (collision_detector.hpp: the hand's shadow moves with the
+//   hand beside it) needs a history: the monitor keeps the places that moved with the hand of
+//   the last coupled_memory_checks checks and how many checks the hand has been moving, and
+//   clears both on reset() and on a frame restart. nudge eval collision --trials 25 --seed 1
+//   (DIS): false positives 0.44 -> 0.18 of the approaches, detection rates unchanged (2/5/10 mm
+//   0.84/0.80/0.80, 0/45/70/90 deg 0.80/0.88/0.84/0.64), all 10 light pushes that F/T missed
+//   still caught by vision; --trials 10 --seed 200: every figure as before (false positives
+//   0.05 there already); tuned on seeds 100-111 (0.625 -> 0.29, pushes 5 of 5 caught, measured
+//   before the coupled_min_hand_motion_sigma guard).
+//   The remaining false positives are along-edge flow errors while the head reverses and a few
+//   shadow onsets; the misses (seeds 3, 4: the moved object holds most of the few textured
+//   vectors, so the ego-motion fit follows it and sigma_r grows with the displacement, 0.8 / 1.8
+//   / 4.2 px at 2 / 5 / 10 mm; seeds 8, 15: 20-26 window vectors, nothing distinct) are
+//   untouched by it.
 // - Bad input never throws: a frame of another size than the previous one restarts the monitor
 //   (the frame becomes the new previous frame), an unreadable frame is skipped; both are
 //   reported in the status, and the F/T test still runs on every call.
@@ -75,6 +89,12 @@ struct CollisionMonitorConfig {
   bool track_hand = true;
   /// Compute the optical flow on a second thread while the tracker runs (§5.1.2).
   bool concurrent_flow = true;
+  /// The places that moved with the hand (CollisionResult::hand_coupled_offsets_px) of this
+  /// many previous checks are handed to the detector's hand-coupled test; 0 turns it off.
+  /// 8 checks (0.27 s at 30 frames/s): the hand's shadow keeps its place relative to the hand
+  /// over an approach, so a short memory suffices, and marks older than a stop of the hand
+  /// are gone before it moves again.
+  int coupled_memory_checks = 8;
 
   /// Empty string if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
@@ -113,6 +133,11 @@ struct MonitorResult {
   Eigen::Vector3d motion_dir_W = Eigen::Vector3d::UnitZ();
   /// The §5.1.3 test's details (window, clusters, ego-motion, jaw distances).
   collision::CollisionResult detection;
+  /// What the §5.1.3 test was given on this frame (flow, validity and hand masks, hand point,
+  /// its image motion, window side): cv::Mat headers sharing the monitor's buffers, no copy.
+  /// For display and for replaying detectCollision() with other options; empty flow unless the
+  /// test ran (kOk, kHandNotInView).
+  collision::CollisionInput detector_input;
   MonitorTimings ms;
   std::string message;  ///< one line: status, decision, key numbers
 };
