@@ -25,6 +25,7 @@ Run registerEvalGrasp(CLI::App& eval) {
     bool realistic = false;
     std::string model = "known";
     int max_corrections = 5;
+    int confirm = 1;
     std::string json;
   };
   auto o = std::make_shared<Options>();
@@ -57,6 +58,10 @@ Run registerEvalGrasp(CLI::App& eval) {
   sub->add_option("--max-corrections", o->max_corrections, "Corrections before giving up")
       ->check(CLI::Range(0, 50))
       ->capture_default_str();
+  sub->add_option("--vision-confirm", o->confirm,
+                  "Consecutive frames a visual collision must be reported in before the hand reacts")
+      ->check(CLI::Range(1, 30))
+      ->capture_default_str();
   sub->add_option("--json", o->json, "Write the figures and per-trial detail to this file")->required();
   return [o]() {
     eval::GraspEvalConfig config;
@@ -71,6 +76,7 @@ Run registerEvalGrasp(CLI::App& eval) {
     config.realistic = o->realistic;
     config.model = o->model == "known" ? eval::GraspModel::kKnown : eval::GraspModel::kCompleted;
     config.executor.max_corrections = o->max_corrections;
+    config.executor.vision_confirm_frames = o->confirm;
     if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(std::filesystem::absolute(std::filesystem::path(o->json)).parent_path());
     const eval::GraspEvalResult r = eval::evaluateGrasp(config, [](int k, int n, const std::string& line) {

@@ -155,6 +155,7 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
   a.outcome = r.outcome;
   a.collisions = static_cast<int>(r.collisions.size());
   a.ignored_far = r.ignored_far;
+  a.unconfirmed = r.unconfirmed;
   a.corrections = r.corrections;
   const std::vector<Eigen::Vector3f> model_points = input.object_W.points_W;
   const robot::HandGeometry& hand = world->handGeometry();
@@ -345,6 +346,7 @@ void writeGraspEvalJson(const GraspEvalResult& result, const GraspEvalConfig& co
                           {"vision_collisions", a.vision_collisions},
                           {"ft_collisions", a.ft_collisions},
                           {"ignored_far_vision", a.ignored_far},
+                          {"unconfirmed_vision", a.unconfirmed},
                           {"collision_records", records(a)},
                           {"corrections", a.corrections},
                           {"lifted", a.lifted},

@@ -95,6 +95,7 @@ struct GraspAttempt {
   int vision_collisions = 0, ft_collisions = 0;  ///< by the source that fired
   std::vector<GraspCollisionRecord> collision_records;
   int ignored_far = 0;  ///< visual collisions ignored before contact was possible
+  int unconfirmed = 0;  ///< visual detections not confirmed by the next frame(s)
   bool lifted = false;  ///< truth: rose by >= lift/2 and held
   double object_rise_m = 0;
   bool object_left_table = false;

@@ -286,6 +286,8 @@ std::string GraspExecutorConfig::validate() const {
     return fault(t, "object_lost_share", object_lost_share, "in (0, 1]");
   if (!nonNegative(position_uncertainty_m))
     return fault(t, "position_uncertainty_m", position_uncertainty_m, ">= 0 and finite");
+  if (!(vision_confirm_frames >= 1 && vision_confirm_frames <= 30))
+    return fault(t, "vision_confirm_frames", vision_confirm_frames, "in [1, 30]");
   if (!positive(frame_period_s)) return fault(t, "frame_period_s", frame_period_s, "> 0");
   if (!positive(move_timeout_s)) return fault(t, "move_timeout_s", move_timeout_s, "> 0");
   return {};
@@ -352,6 +354,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     cv::Mat fired_frame;
     bool collided = false;
     std::vector<Eigen::Isometry3d> measured;  // tracked^-1 * believed per tracked frame
+    int vision_streak = 0;                    // consecutive frames with a visual detection
     const MoveResult r = move(X_WG, config.approach_speed_m_per_s, config.approach_max_force_N,
                               [&](const Proprioception& p) {
                                 RgbdFrame frame;
@@ -364,6 +367,14 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
                                     left > target.first_contact_m + config.position_uncertainty_m) {
                                   ++result.ignored_far;
                                   m.collision = false;
+                                }
+                                if (m.collision && m.source == collision::CollisionSource::kVision) {
+                                  if (++vision_streak < config.vision_confirm_frames) {
+                                    ++result.unconfirmed;
+                                    m.collision = false;
+                                  }
+                                } else {
+                                  vision_streak = 0;
                                 }
                                 if (m.tracker_status == collision::HandTrackStatus::kTracked &&
                                     m.status == MonitorStatus::kOk)

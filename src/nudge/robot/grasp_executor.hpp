@@ -185,6 +185,10 @@ struct GraspExecutorConfig {
   /// object_lost_share of the points in view are contradicted.
   double object_gone_m = 0.02;
   double object_lost_share = 0.5;
+  /// A visual collision (without F/T) counts only when this many consecutive frames report it:
+  /// an object the hand runs into keeps moving while the hand keeps moving, a flicker of the
+  /// flow does not. 1 = the thesis's immediate reaction.
+  int vision_confirm_frames = 1;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
@@ -232,6 +236,7 @@ struct GraspExecutionResult {
   double held_width_m = 0;    ///< jaw opening after the hold
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
+  int unconfirmed = 0;        ///< visual detections not confirmed by the next frame(s)
   double monitor_ms_mean = 0;  ///< mean CollisionMonitor::update() time
   std::string message;        ///< what happened, one line
   bool held() const { return outcome == Outcome::kHeld; }
