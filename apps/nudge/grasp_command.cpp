@@ -25,7 +25,7 @@ Run registerEvalGrasp(CLI::App& eval) {
     bool realistic = false;
     std::string model = "known";
     int max_corrections = 5;
-    int confirm = 1;
+    int confirm = 2;
     std::string json;
   };
   auto o = std::make_shared<Options>();

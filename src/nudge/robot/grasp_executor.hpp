@@ -187,8 +187,10 @@ struct GraspExecutorConfig {
   double object_lost_share = 0.5;
   /// A visual collision (without F/T) counts only when this many consecutive frames report it:
   /// an object the hand runs into keeps moving while the hand keeps moving, a flicker of the
-  /// flow does not. 1 = the thesis's immediate reaction.
-  int vision_confirm_frames = 1;
+  /// flow does not (1 = the thesis's immediate reaction). 2 costs one frame (1 mm at 3 cm/s);
+  /// nudge eval grasp --strategy tracked (25 forced trials): success after 1 / 2 corrections
+  /// 0.72 / 0.80 with 1, 0.88 / 0.96 with 2, the failures with 1 being reactions to false alarms.
+  int vision_confirm_frames = 2;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
