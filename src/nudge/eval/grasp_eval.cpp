@@ -1,6 +1,7 @@
 #include "nudge/eval/grasp_eval.hpp"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -157,7 +158,7 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
   a.ignored_far = r.ignored_far;
   a.unconfirmed = r.unconfirmed;
   a.corrections = r.corrections;
-  const std::vector<Eigen::Vector3f> model_points = input.object_W.points_W;
+  const std::vector<Eigen::Vector3f>& model_points = input.object_W.points_W;
   const robot::HandGeometry& hand = world->handGeometry();
   for (const robot::GraspCollisionEvent& e : r.collisions) {
     if (e.source == collision::CollisionSource::kVision) ++a.vision_collisions;
@@ -168,21 +169,16 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
     rec.jaw_from_vision = e.jaw_from_vision;
     rec.wrist_force_n = e.wrist_force_n;
     const Eigen::Isometry3d X_true = e.X_WG_believed * world->calibrationError().inverse();
-    double best = std::numeric_limits<double>::infinity(), other = best;
+    std::array<double, 2> distance{};  // per jaw: its pad centre to the nearest model point
     for (int jaw = 0; jaw < 2; ++jaw) {
       const Eigen::Vector3f pad = (X_true * hand.fingertipCenter(jaw, a.grasp_width_m)).cast<float>();
-      double d = std::numeric_limits<double>::infinity();
-      for (const Eigen::Vector3f& p : model_points) d = std::min(d, static_cast<double>((p - pad).norm()));
-      if (d < best) {
-        other = best;
-        best = d;
-        rec.true_jaw = jaw;
-      } else {
-        other = d;
-      }
+      distance[jaw] = std::numeric_limits<double>::infinity();
+      for (const Eigen::Vector3f& p : model_points)
+        distance[jaw] = std::min(distance[jaw], static_cast<double>((p - pad).norm()));
     }
-    rec.true_jaw_distance_m = best;
-    rec.other_jaw_distance_m = other;
+    rec.true_jaw = distance[1] < distance[0] ? 1 : 0;
+    rec.true_jaw_distance_m = distance[rec.true_jaw];
+    rec.other_jaw_distance_m = distance[1 - rec.true_jaw];
     a.collision_records.push_back(rec);
   }
   const sim::GroundTruthObject* after = findInstance(world->objects(), object.instance);

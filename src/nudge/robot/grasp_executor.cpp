@@ -1,7 +1,6 @@
 #include "nudge/robot/grasp_executor.hpp"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <sstream>
 
