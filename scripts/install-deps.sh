@@ -11,6 +11,7 @@ packages=(
   libopen3d-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   clang libclang-rt-14-dev
+  chromium chromium-driver gnuplot-nox
 )
 
 missing=()

@@ -26,3 +26,4 @@ endforeach()
 
 add_test(NAME firewall COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
                                -P ${CMAKE_CURRENT_SOURCE_DIR}/firewall.cmake)
+add_subdirectory(report)
