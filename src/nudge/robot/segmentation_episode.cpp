@@ -109,41 +109,151 @@ std::string EpisodeConfig::validate() const {
   return e.str();
 }
 
+namespace {
+
+/// The perception side of an episode: the initial hypotheses (§3.1), each push's analysis
+/// (§3.3-3.4) and the restarts with new hypotheses (§3.3.1). The live episode and the replay of
+/// a recording both go through it, so that a recording analysed offline takes exactly the steps
+/// the live episode took; only the choice and execution of the pushes stay with the live one.
+class EpisodeAnalysis {
+ public:
+  explicit EpisodeAnalysis(const EpisodeConfig& config)
+      : config_(config), segmenter_(config.segmenter) {}
+
+  /// §3.1 on the episode's first frame (taken with the hand out of view).
+  void begin(const RgbdFrame& frame) {
+    result_.initial_frame = frame;
+    result_.initial = generateHypotheses(frame, config_.hypotheses);
+    initial_ = result_.initial.hypotheses;
+    segmenter_.setInitialHypotheses(initial_);
+    fresh_ = true;
+  }
+
+  /// Nothing tracked could be pushed: start again with new hypotheses from `latest`, unless the
+  /// restart budget is spent or the hypotheses are new ones already. Returns whether it did.
+  bool restartBeforePush(const RgbdFrame& latest) {
+    if (result_.restarts >= config_.max_restarts || fresh_) return false;
+    ++result_.restarts;
+    result_.initial = generateHypotheses(latest, config_.hypotheses);
+    initial_ = result_.initial.hypotheses;
+    segmenter_.setInitialHypotheses(initial_);
+    fresh_ = true;
+    return true;
+  }
+
+  /// A frame recorded before the next push (§3.3.1).
+  void addBackground(const RgbdFrame& frame) { segmenter_.addBackground(frame); }
+
+  /// Analyses `rec.after`, the frame after the push along `rec.plan.direction_W`: sets
+  /// rec.update, rec.selected_id, rec.restarted and rec.hypotheses.
+  void analyse(PushRecord& rec) {
+    rec.update = segmenter_.update(rec.after, rec.plan.direction_W);
+    fresh_ = false;
+    const TrackedHypothesis* selected = segmenter_.selected();
+    rec.selected_id = selected != nullptr ? selected->id : -1;
+    if (selected == nullptr) {
+      // §3.3.1: the push failed to move anything (or what moved was not recognised) and nothing
+      // is being segmented yet: start again with new hypotheses from the frame after it. (With an
+      // object already segmented, a push that moved nothing is tried again from another
+      // direction instead, keeping what the earlier pushes confirmed.)
+      rec.restarted = true;
+      if (result_.restarts < config_.max_restarts) {
+        ++result_.restarts;
+        result_.initial = generateHypotheses(rec.after, config_.hypotheses);
+        // Keep hypotheses made from changed regions: they are where something did move.
+        std::vector<ObjectHypothesis> merged = result_.initial.hypotheses;
+        for (const TrackedHypothesis& t : segmenter_.hypotheses()) {
+          ObjectHypothesis h = InteractiveSegmenter::toObjectHypothesis(t);
+          h.id = static_cast<int>(merged.size());
+          merged.push_back(std::move(h));
+        }
+        initial_ = std::move(merged);
+        segmenter_.setInitialHypotheses(initial_);
+        fresh_ = true;
+      }
+    }
+    rec.hypotheses = segmenter_.hypotheses();
+  }
+
+  /// The tracked hypotheses are initial ones (nothing pushed since they were made).
+  bool fresh() const { return fresh_; }
+  /// The hypotheses given to the segmenter when it last started.
+  const std::vector<ObjectHypothesis>& initialHypotheses() const { return initial_; }
+  const InteractiveSegmenter& segmenter() const { return segmenter_; }
+  const RgbdFrame& initialFrame() const { return result_.initial_frame; }
+
+  /// The episode's result: `pushes` in order, the final segmentation, a one-line message with
+  /// `end_reason` (why the episode ended before its push budget; empty if it did not).
+  EpisodeResult finish(std::vector<PushRecord> pushes, const std::string& end_reason) {
+    EpisodeResult result = std::move(result_);
+    result.pushes = std::move(pushes);
+    const PushRecord* last = result.pushes.empty() ? nullptr : &result.pushes.back();
+    if (last != nullptr && last->selected_id >= 0) {
+      for (const TrackedHypothesis& t : last->hypotheses) {
+        if (t.id == last->selected_id) result.segmentation = t;
+      }
+      result.segmented = result.segmentation.num_confirmed > 0;
+    }
+    std::ostringstream msg;
+    msg << result.pushes.size() << " pushes, " << result.restarts << " restarts; ";
+    if (result.segmented)
+      msg << "segmented hypothesis " << result.segmentation.id << " with "
+          << result.segmentation.num_confirmed << " confirmed points";
+    else
+      msg << "no object segmented";
+    if (!end_reason.empty()) msg << "; ended " << end_reason;
+    result.message = msg.str();
+    return result;
+  }
+
+ private:
+  const EpisodeConfig& config_;
+  InteractiveSegmenter segmenter_;
+  EpisodeResult result_;  // initial frame and hypotheses, restarts
+  std::vector<ObjectHypothesis> initial_;
+  bool fresh_ = true;
+};
+
+double secondsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
+}  // namespace
+
 EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const EpisodeConfig& config,
                                      const PushObserver& observer) {
   if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL("EpisodeConfig: ", e);
-  EpisodeResult result;
-  InteractiveSegmenter segmenter(config.segmenter);
+  EpisodeAnalysis analysis(config);
+  std::vector<PushRecord> pushes;
   std::string end_reason;  // why the episode ended before its push budget, if it did
 
   // §3.1 on a frame with the hand out of view.
   robot.park();
-  result.initial_frame = camera.capture();
-  result.initial = generateHypotheses(result.initial_frame, config.hypotheses);
-  std::vector<ObjectHypothesis> initial = result.initial.hypotheses;
-  segmenter.setInitialHypotheses(initial);
-  bool fresh = true;  // the tracked hypotheses are initial ones (nothing pushed since)
+  analysis.begin(camera.capture());
 
-  RgbdFrame latest = result.initial_frame;
+  RgbdFrame latest = analysis.initialFrame();
   // Directions in which pushes of the tracked hypothesis failed_id did not move it.
   int failed_id = -1;
   std::vector<Eigen::Vector3d> failed_directions;
+  bool restarted_before = false;  // new hypotheses were made since the last push
   for (int push = 0; push < config.num_pushes; ++push) {
     const auto t0 = std::chrono::steady_clock::now();
     PushRecord rec;
     rec.index = push;
+    rec.new_hypotheses_before = restarted_before;
 
     // What to push: the planner's choice among initial hypotheses, else the tracked ranking.
     std::vector<ObjectHypothesis> candidates;
     std::vector<std::string> labels;
-    if (fresh) {
+    if (analysis.fresh()) {
+      const std::vector<ObjectHypothesis>& initial = analysis.initialHypotheses();
       const int i = choosePushHypothesis(initial, config.planner);
       if (i >= 0) {
         candidates.push_back(initial[static_cast<std::size_t>(i)]);
         labels.push_back("initial " + std::to_string(initial[static_cast<std::size_t>(i)].id));
       }
     } else {
-      candidates = pushCandidates(segmenter, &labels);
+      candidates = pushCandidates(analysis.segmenter(), &labels);
     }
     const OrganizedCloud scene_now = makeOrganizedCloud(latest, config.segmenter.cloud);
     for (std::size_t c = 0; c < candidates.size() && !rec.plan.valid; ++c) {
@@ -156,34 +266,29 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
     if (!rec.plan.valid) {
       end_reason = "before push " + std::to_string(push + 1) + ": nothing pushable (" +
                    (candidates.empty() ? std::string("no hypotheses") : rec.plan.reason) + ")";
-      if (result.restarts >= config.max_restarts || fresh) break;
+      // Start again from the current frame (a restart is not a push).
+      if (!analysis.restartBeforePush(latest)) break;
       end_reason.clear();
-      // Start again from the current frame.
-      ++result.restarts;
-      result.initial = generateHypotheses(latest, config.hypotheses);
-      initial = result.initial.hypotheses;
-      segmenter.setInitialHypotheses(initial);
-      fresh = true;
-      --push;  // a restart is not a push
+      restarted_before = true;
+      --push;
       continue;
     }
+    restarted_before = false;
 
     // §3.3.1: n frames before the push (the hand is parked, out of view).
     robot.park();
     for (int f = 0; f < config.background_frames; ++f) {
       RgbdFrame frame = camera.capture();
       if (f == 0) rec.before = frame;
-      segmenter.addBackground(frame);
+      analysis.addBackground(frame);
+      rec.background.push_back(std::move(frame));  // shares the pixels, no copy
     }
 
     rec.execution = executePush(robot, rec.plan, config.executor);
     robot.wait(config.settle_s);
     rec.after = camera.capture();
     latest = rec.after;
-    rec.update = segmenter.update(rec.after, rec.plan.direction_W);
-    fresh = false;
-    const TrackedHypothesis* selected = segmenter.selected();
-    rec.selected_id = selected != nullptr ? selected->id : -1;
+    analysis.analyse(rec);
     // Remember a direction that did not move the pushed tracked hypothesis.
     if (rec.target.rfind("tracked ", 0) == 0) {
       const int pushed = rec.plan.hypothesis_id;
@@ -194,52 +299,51 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
       failed_id = pushed;
       if (!moved) failed_directions.push_back(rec.plan.direction_W);
     }
-    if (selected == nullptr) {
-      // §3.3.1: the push failed to move anything (or what moved was not recognised) and nothing
-      // is being segmented yet: start again with new hypotheses from the frame after it. (With an
-      // object already segmented, a push that moved nothing is tried again from another
-      // direction instead, keeping what the earlier pushes confirmed.)
-      rec.restarted = true;
-      if (result.restarts < config.max_restarts) {
-        ++result.restarts;
-        result.initial = generateHypotheses(rec.after, config.hypotheses);
-        initial = result.initial.hypotheses;
-        // Keep hypotheses made from changed regions: they are where something did move.
-        std::vector<ObjectHypothesis> merged = initial;
-        for (const TrackedHypothesis& t : segmenter.hypotheses()) {
-          ObjectHypothesis h = InteractiveSegmenter::toObjectHypothesis(t);
-          h.id = static_cast<int>(merged.size());
-          merged.push_back(std::move(h));
-        }
-        initial = merged;
-        segmenter.setInitialHypotheses(initial);
-        fresh = true;
-      }
-    }
-    rec.hypotheses = segmenter.hypotheses();
-    rec.seconds =
-        std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    result.pushes.push_back(std::move(rec));
-    if (observer) observer(result.pushes.back());
+    rec.seconds = secondsSince(t0);
+    pushes.push_back(std::move(rec));
+    if (observer) observer(pushes.back());
+    // The observer has seen (and perhaps recorded) the background frames; only the first is kept.
+    pushes.back().background.clear();
+    pushes.back().background.shrink_to_fit();
   }
+  return analysis.finish(std::move(pushes), end_reason);
+}
 
-  const PushRecord* last = result.pushes.empty() ? nullptr : &result.pushes.back();
-  if (last != nullptr && last->selected_id >= 0) {
-    for (const TrackedHypothesis& t : last->hypotheses) {
-      if (t.id == last->selected_id) result.segmentation = t;
+EpisodeResult replaySegmentationEpisode(const std::vector<ExecutedPush>& pushes,
+                                        const RecordedFrameLoader& load,
+                                        const EpisodeConfig& config,
+                                        const PushObserver& observer) {
+  if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL("EpisodeConfig: ", e);
+  EpisodeAnalysis analysis(config);
+  std::vector<PushRecord> records;
+  analysis.begin(load(-1, 0));
+  RgbdFrame latest = analysis.initialFrame();
+  for (std::size_t p = 0; p < pushes.size(); ++p) {
+    const auto t0 = std::chrono::steady_clock::now();
+    const ExecutedPush& executed = pushes[p];
+    const int push = static_cast<int>(p);
+    PushRecord rec;
+    rec.index = push;
+    rec.target = executed.target;
+    rec.plan = executed.plan;
+    rec.execution = executed.execution;
+    rec.new_hypotheses_before = executed.new_hypotheses_before;
+    // As the live episode did when nothing tracked was pushable (it does nothing if the live
+    // one could not have either: budget spent, or new hypotheses already).
+    if (executed.new_hypotheses_before) analysis.restartBeforePush(latest);
+    for (int f = 0; f < executed.num_background_frames; ++f) {
+      RgbdFrame frame = load(push, f);
+      if (f == 0) rec.before = frame;
+      analysis.addBackground(frame);
     }
-    result.segmented = result.segmentation.num_confirmed > 0;
+    rec.after = load(push, executed.num_background_frames);
+    latest = rec.after;
+    analysis.analyse(rec);
+    rec.seconds = secondsSince(t0);
+    records.push_back(std::move(rec));
+    if (observer) observer(records.back());
   }
-  std::ostringstream msg;
-  msg << result.pushes.size() << " pushes, " << result.restarts << " restarts; ";
-  if (result.segmented)
-    msg << "segmented hypothesis " << result.segmentation.id << " with "
-        << result.segmentation.num_confirmed << " confirmed points";
-  else
-    msg << "no object segmented";
-  if (!end_reason.empty()) msg << "; ended " << end_reason;
-  result.message = msg.str();
-  return result;
+  return analysis.finish(std::move(records), "");
 }
 
 }  // namespace nudge::robot

@@ -14,6 +14,10 @@
 //      an object segmented it is tried again from another direction; a push the robot could not
 //      execute is recorded; the episode ends when the push budget is spent or nothing pushable is
 //      left.
+// replaySegmentationEpisode() analyses a recording of such an episode (robot/episode_io.hpp:
+// frames before and after each push, the pushes executed) offline, with the same steps 1 and 3
+// and the same per-push analysis; only the choice and execution of the pushes are the live
+// episode's own.
 
 #include <Eigen/Geometry>
 #include <functional>
@@ -83,7 +87,14 @@ struct PushRecord {
   /// Better-ranked hypotheses that could not be pushed, with the planner's reason.
   std::vector<std::string> skipped;
   PushExecutionResult execution;
+  /// New hypotheses were made from the latest frame just before this push, because nothing
+  /// tracked was pushable (a restart of §3.3.1 that is not a push).
+  bool new_hypotheses_before = false;
   RgbdFrame before;               ///< the first background frame of the push
+  /// All background frames of the push (§3.3.1: n = 5), in capture order, for recording
+  /// (robot/episode_io.hpp). Filled only while the PushObserver is called: the episode then
+  /// releases them (n x 2.1 MB per push at 640x480), keeping `before`. Empty in a replay.
+  std::vector<RgbdFrame> background;
   RgbdFrame after;                ///< the frame after the push
   PushUpdate update;              ///< the segmenter's analysis (§3.3-3.4)
   /// The tracked hypotheses after the analysis (points in W, first num_confirmed confirmed).
@@ -112,5 +123,34 @@ using PushObserver = std::function<void(const PushRecord&)>;
 /// robot and perception faults end up in the result.
 EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const EpisodeConfig& config,
                                      const PushObserver& observer = {});
+
+/// A push some robot executed, as replaySegmentationEpisode() needs it.
+struct ExecutedPush {
+  std::string target;     ///< what was pushed ("initial 3", "tracked 12"; free text)
+  /// The push: start_W, end_W and direction_W (zero if unknown) set, valid = true;
+  /// hypothesis_id -1 if unknown. Only direction_W reaches the analysis (§3.3.3's first guess).
+  PushPlan plan;
+  PushExecutionResult execution;  ///< outcome and message as recorded
+  /// As PushRecord::new_hypotheses_before: new hypotheses from the frame after the previous
+  /// push (or the initial frame) before this push's background frames.
+  bool new_hypotheses_before = false;
+  int num_background_frames = 0;  ///< frames before the push (>= the change detector's minimum)
+};
+
+/// Loads a frame of a recording when the replay needs it (a 20-push recording holds 121
+/// frames, 2.1 MB each in memory at 640x480): push -1 is the initial frame; for push p >= 0,
+/// index 0..n-1 are its background frames and n = num_background_frames the frame after it.
+/// Throws nudge::Error naming the file for a frame that cannot be used.
+using RecordedFrameLoader = std::function<RgbdFrame(int push, int index)>;
+
+/// Analyses a recorded episode offline (see the file comment): initial hypotheses from the
+/// initial frame, then per push its background frames, the frame after it and the push's
+/// direction through the same analysis as runSegmentationEpisode(), restarts included.
+/// config.num_pushes is not used (the recording has its own pushes). Throws nudge::Error for an
+/// invalid config and whatever `load` throws.
+EpisodeResult replaySegmentationEpisode(const std::vector<ExecutedPush>& pushes,
+                                        const RecordedFrameLoader& load,
+                                        const EpisodeConfig& config,
+                                        const PushObserver& observer = {});
 
 }  // namespace nudge::robot
