@@ -10,13 +10,14 @@ namespace nudge::cli {
 Run registerScene(CLI::App& app);
 Run registerHypotheses(CLI::App& app);
 Run registerSegment(CLI::App& app);
+Run registerSegmentRecorded(CLI::App& app);
 Run registerComplete(CLI::App& app);
 Run registerLearn(CLI::App& app);
 Run registerRecognize(CLI::App& app);
 Run registerEval(CLI::App& app);
 
 const std::vector<Register>& commands() {
-  static const std::vector<Register> all = {registerScene, registerHypotheses, registerSegment, registerComplete, registerLearn, registerRecognize,
+  static const std::vector<Register> all = {registerScene, registerHypotheses, registerSegment, registerSegmentRecorded, registerComplete, registerLearn, registerRecognize,
                                                   registerEval};
   return all;
 }

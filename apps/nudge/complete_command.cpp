@@ -5,7 +5,6 @@
 #include <cstdio>
 #include <filesystem>
 #include <memory>
-#include <optional>
 #include <string>
 
 #include "command.hpp"
@@ -14,9 +13,9 @@
 #include "nudge/core/frame_io.hpp"
 #include "nudge/core/image_io.hpp"
 #include "nudge/core/json_io.hpp"
-#include "nudge/core/pose.hpp"
 #include "nudge/core/triangle_mesh.hpp"
 #include "nudge/geometry/point_cloud_io.hpp"
+#include "nudge/robot/episode_io.hpp"
 #include "nudge/shape/completion_images.hpp"
 #include "nudge/shape/surface_mesh.hpp"
 #include "nudge/shape/symmetry_completion.hpp"
@@ -25,26 +24,6 @@ namespace nudge::cli {
 namespace {
 
 namespace fs = std::filesystem;
-
-Eigen::Isometry3d poseField(const Json& j, const char* key, const fs::path& file) {
-  NUDGE_CHECK(j.contains(key) && j[key].is_array() && j[key].size() == 16, file.string(), ": '",
-              key, "' must be 16 numbers");
-  std::array<double, 16> m{};
-  for (std::size_t i = 0; i < 16; ++i) {
-    NUDGE_CHECK(j[key][i].is_number(), file.string(), ": '", key, "' must be 16 numbers");
-    m[i] = j[key][i].get<double>();
-  }
-  return fromRowMajor(m, key);
-}
-
-/// The motion X_now_first of hypothesis `id` in a push.json, if it lists it.
-std::optional<Eigen::Isometry3d> motionOf(const Json& push, int id, const fs::path& file) {
-  if (!push.contains("hypotheses") || !push["hypotheses"].is_array()) return std::nullopt;
-  for (const Json& h : push["hypotheses"])
-    if (h.is_object() && h.contains("id") && h["id"].is_number_integer() && h["id"].get<int>() == id)
-      return poseField(h, "X_now_first", file);
-  return std::nullopt;
-}
 
 Json planeJson(const Plane& p) {
   return {{"normal", {p.normal.x(), p.normal.y(), p.normal.z()}}, {"d", p.d}};
@@ -86,17 +65,12 @@ Run registerComplete(CLI::App& app) {
   return [o]() {
     const fs::path dir = o->segmentation;
     const fs::path seg_file = dir / "segmentation.json";
-    const Json seg = readJsonFile(seg_file);
-    NUDGE_CHECK(seg.is_object() && seg.contains("segmented") && seg["segmented"].is_boolean(),
-                seg_file.string(), ": no boolean 'segmented'");
-    NUDGE_CHECK(seg["segmented"].get<bool>(), seg_file.string(),
+    const robot::EpisodeSummary seg = robot::readEpisodeSummary(seg_file);
+    NUDGE_CHECK(seg.segmented, seg_file.string(),
                 ": the episode segmented no object, there is nothing to complete");
-    NUDGE_CHECK(seg.contains("segmentation") && seg["segmentation"].is_object() &&
-                    seg.contains("pushes") && seg["pushes"].is_array() && !seg["pushes"].empty(),
-                seg_file.string(), ": needs 'segmentation' and a non-empty 'pushes'");
-    const int id = jsonField<int>(seg["segmentation"], "id", seg_file);
-    const Eigen::Isometry3d X_final_first = poseField(seg["segmentation"], "X_now_first", seg_file);
-    const int num_pushes = static_cast<int>(seg["pushes"].size());
+    const int id = seg.segmentation_id;
+    const Eigen::Isometry3d X_final_first = seg.X_now_first;
+    const int num_pushes = seg.num_pushes;
     ensureWritableDir(o->out);
     const fs::path out = o->out;
 
@@ -120,12 +94,10 @@ Run registerComplete(CLI::App& app) {
       for (int k = num_pushes - 1; k >= 1; --k) {
         const fs::path push_dir = dir / ("push-" + std::to_string(k));
         const fs::path push_file = push_dir / "push.json";
-        const Json push = readJsonFile(push_file);
-        if (!push.contains("selected_id") || !push["selected_id"].is_number_integer() ||
-            push["selected_id"].get<int>() != id)
-          continue;  // confirmed.ply holds another hypothesis there
-        const auto X_k = motionOf(push, id, push_file);
-        if (!X_k) continue;
+        const robot::PushSummary push = robot::readPushSummary(push_file);
+        if (push.selected_id != id) continue;  // confirmed.ply holds another hypothesis there
+        const Eigen::Isometry3d* X_k = push.motionOf(id);
+        if (X_k == nullptr) continue;
         CompletionView view;
         view.object_W = readPointCloudPly(push_dir / "confirmed.ply");
         if (view.object_W.size() < 30) continue;

@@ -1,7 +1,9 @@
 // nudge segment: one segmentation episode (thesis §3.2-3.4) in a simulated scene -- initial
 // hypotheses, pushes, change detection, relocalization, verification, correction and extension --
 // written as an episode directory (robot/episode_io.hpp). The quality against the simulator's
-// ground truth is written separately, as evaluation.json, and never reaches the episode.
+// ground truth is written separately, as evaluation.json, and never reaches the episode. With
+// --record DIR it also writes a recording of the episode (the frames and the pushes executed;
+// robot/episode_io.hpp), which `nudge segment-recorded` analyses offline.
 
 #include <cstdio>
 #include <filesystem>
@@ -28,6 +30,7 @@ Run registerSegment(CLI::App& app) {
     std::string layout = "heap";
     std::string depth = "rgbd";
     std::string out;
+    std::string record;
   };
   auto o = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand(
@@ -50,6 +53,10 @@ Run registerSegment(CLI::App& app) {
       ->check(CLI::IsMember({"rgbd", "stereo"}))
       ->capture_default_str();
   sub->add_option("--out", o->out, "Output directory")->required();
+  sub->add_option("--record", o->record,
+                  "Also write a recording of the episode into this directory (initial frame, "
+                  "per push the frames before and after it and push.json) for nudge "
+                  "segment-recorded");
   return [o]() {
     sim::SceneConfig scene;
     scene.seed = o->seed;
@@ -59,6 +66,7 @@ Run registerSegment(CLI::App& app) {
     scene.depth = sim::parseDepthMode(o->depth);
     if (std::string e = scene.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(o->out);
+    if (!o->record.empty()) ensureWritableDir(o->record);
     robot::EpisodeConfig config;
     config.num_pushes = o->pushes;
 
@@ -70,9 +78,12 @@ Run registerSegment(CLI::App& app) {
                         o->pushes, r.target.c_str(), toString(r.execution.outcome), r.seconds,
                         r.update.message.c_str());
           progress("segment", line);
+          // Now or never: the episode releases the background frames after this call.
+          if (!o->record.empty()) robot::writeRecordedPush(o->record, r);
         });
     const robot::EpisodeResult& ep = sim_episode.episode;
     const std::vector<cv::Mat>& instances = sim_episode.instances_after;  // evaluation.json only
+    if (!o->record.empty()) robot::writeRecordedInitial(o->record, ep.initial_frame);
     robot::writeEpisode(o->out, ep);
 
     // Evaluation against the simulator's ground truth (§6.1.1 at threshold 0.5).
