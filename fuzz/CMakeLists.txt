@@ -16,6 +16,7 @@ set(_nudge_fuzz_parser_sources
   core/pose.cpp core/rgbd_frame.cpp core/triangle_mesh.cpp
   geometry/point_cloud.cpp geometry/point_cloud_io.cpp
   recognition/object_model.cpp
+  robot/episode_io.cpp robot/push_executor.cpp robot/push_planner.cpp
   sim/object_set.cpp sim/procedural_objects.cpp sim/textures.cpp)
 list(TRANSFORM _nudge_fuzz_parser_sources PREPEND ${PROJECT_SOURCE_DIR}/src/nudge/)
 
@@ -31,7 +32,7 @@ target_compile_options(nudge_fuzz_parsers PRIVATE ${_nudge_fuzz_flags} -fsanitiz
 target_link_libraries(nudge_fuzz_parsers PUBLIC Eigen3::Eigen opencv_core opencv_imgproc
                       opencv_imgcodecs nlohmann_json::nlohmann_json Threads::Threads)
 
-set(NUDGE_FUZZ_TARGETS frame png point_cloud_ply mesh object_asset object_model)
+set(NUDGE_FUZZ_TARGETS frame png point_cloud_ply mesh object_asset object_model push_json)
 foreach(name ${NUDGE_FUZZ_TARGETS})
   add_executable(fuzz_${name} fuzz_${name}.cpp)
   target_compile_options(fuzz_${name} PRIVATE ${_nudge_fuzz_flags} -fsanitize=fuzzer
