@@ -15,9 +15,10 @@ Run registerComplete(CLI::App& app);
 Run registerLearn(CLI::App& app);
 Run registerRecognize(CLI::App& app);
 Run registerEval(CLI::App& app);
+Run registerDemo(CLI::App& app);
 
 const std::vector<Register>& commands() {
-  static const std::vector<Register> all = {registerScene, registerHypotheses, registerSegment, registerSegmentRecorded, registerComplete, registerLearn, registerRecognize,
+  static const std::vector<Register> all = {registerDemo, registerScene, registerHypotheses, registerSegment, registerSegmentRecorded, registerComplete, registerLearn, registerRecognize,
                                                   registerEval};
   return all;
 }

@@ -21,6 +21,7 @@ namespace nudge::cli {
 Run registerEvalCollision(CLI::App& eval);  // collision_eval_command.cpp
 Run registerEvalRecognition(CLI::App& eval);  // recognition_command.cpp
 Run registerEvalGrasp(CLI::App& eval);        // grasp_command.cpp
+Run registerEvalPipeline(CLI::App& eval);     // demo_command.cpp
 
 namespace {
 
@@ -275,7 +276,8 @@ Run registerEval(CLI::App& app) {
   // One entry per evaluation; add new ones here.
   std::vector<std::pair<CLI::App*, Run>> runs;
   for (Run (*add)(CLI::App&) : {registerEvalHypotheses, registerEvalSegmentation, registerEvalShape,
-                                 registerEvalCollision, registerEvalRecognition, registerEvalGrasp}) {
+                                 registerEvalCollision, registerEvalRecognition, registerEvalGrasp,
+                                 registerEvalPipeline}) {
     Run run = add(*eval);
     runs.emplace_back(eval->get_subcommands({}).back(), std::move(run));
   }

@@ -23,6 +23,7 @@
 #include "nudge/core/json_io.hpp"
 #include "nudge/core/pose.hpp"
 #include "nudge/eval/recognition_eval.hpp"
+#include "nudge/robot/pipeline.hpp"
 #include "nudge/eval/segmentation_eval.hpp"
 #include "nudge/recognition/localizer.hpp"
 #include "nudge/recognition/object_model.hpp"
@@ -106,7 +107,7 @@ Run registerLearn(CLI::App& app) {
                         r.seconds, r.update.message.c_str());
           progress("learn", line);
         });
-    const ObjectModel model = eval::modelFromEpisode(
+    const ObjectModel model = robot::objectModelFromEpisode(
         sim_episode.episode, "learned by pushing, scene seed " + std::to_string(o->seed));
     NUDGE_CHECK(!model.views.empty(), "learn: nothing was segmented in scene ", o->seed, " (",
                 sim_episode.episode.message, ")");

@@ -20,3 +20,16 @@ foreach(case good bad bad-page missing-browser)
                    ${report_fixtures} ${report_work})
   set_tests_properties(ReportChecker.${name} PROPERTIES TIMEOUT 120 LABELS report)
 endforeach()
+
+# `nudge demo` as a user runs it, its outputs and its report in headless Chromium.
+foreach(case run bad)
+  if(case STREQUAL "run")
+    set(name RunsThePipelineAndWritesACheckedReport)
+  else()
+    set(name BadOptionsGiveOneErrorLine)
+  endif()
+  add_test(NAME Demo.${name}
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_demo_test.sh ${case} $<TARGET_FILE:nudge>
+                   ${report_checker} ${CMAKE_CURRENT_BINARY_DIR}/demo-${case})
+  set_tests_properties(Demo.${name} PROPERTIES TIMEOUT 600 LABELS report)
+endforeach()

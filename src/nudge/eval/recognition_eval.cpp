@@ -1,5 +1,7 @@
 #include "nudge/eval/recognition_eval.hpp"
 
+#include "nudge/robot/pipeline.hpp"
+
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -69,23 +71,6 @@ Json curveJson(const std::vector<RecognitionCurve>& curves) {
 
 }  // namespace
 
-ObjectModel modelFromEpisode(const robot::EpisodeResult& episode, const std::string& name) {
-  std::vector<SegmentationView> inputs;
-  for (const robot::PushRecord& r : episode.pushes)
-    for (const TrackedHypothesis& t : r.hypotheses)
-      if (t.id == r.selected_id) {
-        SegmentationView v;
-        v.confirmed_W = t.confirmed();
-        v.X_now_first = t.X_now_first;
-        v.hypothesis_id = t.id;
-        v.camera = r.after.camera;
-        v.X_WC = r.after.X_WC;
-        v.push = r.index + 1;
-        inputs.push_back(std::move(v));
-      }
-  return buildObjectModel(name, inputs);
-}
-
 std::string RecognitionEvalConfig::validate() const {
   std::ostringstream e;
   if (objects_dir.empty())
@@ -140,7 +125,7 @@ RecognitionEvalResult evaluateRecognition(const RecognitionEvalConfig& config,
     learn.layout = sim::Layout::kSpread;
     learn.object_ids = {rec.id};
     const SimEpisode sim_ep = runSimEpisode(learn, episode);
-    const ObjectModel model = modelFromEpisode(sim_ep.episode, rec.id);
+    const ObjectModel model = robot::objectModelFromEpisode(sim_ep.episode, rec.id);
     rec.pushes_done = static_cast<int>(sim_ep.episode.pushes.size());
     for (const ObjectView& v : model.views) {
       rec.view_push.push_back(v.push);

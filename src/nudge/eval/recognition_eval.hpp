@@ -26,10 +26,6 @@
 
 namespace nudge::eval {
 
-/// The model of an episode's segmentation: per push, the selected hypothesis's confirmed points
-/// in that push's frame after (thesis §3.5); `name` goes into model.json.
-ObjectModel modelFromEpisode(const robot::EpisodeResult& episode, const std::string& name);
-
 /// Options of evaluateRecognition().
 struct RecognitionEvalConfig {
   /// Object set folder; required (the procedural set changes with every scene's seed, so an

@@ -381,6 +381,12 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
                                 monitor_ms += m.ms.total_ms;
                                 if (!m.collision) return true;
                                 fired = std::move(m);
+                                // Its images share the monitor's buffers, which the next
+                                // approach overwrites: keep a copy for reports.
+                                collision::CollisionInput& in = fired.detector_input;
+                                in.flow = in.flow.clone();
+                                in.ignore_mask = in.ignore_mask.clone();
+                                in.valid_mask = in.valid_mask.clone();
                                 fired_frame = frame.color;
                                 collided = true;
                                 return false;

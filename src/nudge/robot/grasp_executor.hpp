@@ -216,7 +216,9 @@ struct GraspCollisionEvent {
   int measured_frames = 0;
   double offset_scale = 1.0;  ///< CorrectionSequence::scale() of this offset
   double wrist_force_n = 0;
-  MonitorResult monitor;  ///< the monitor's result of the frame that fired
+  /// The monitor's result of the frame that fired; its detector_input images (flow, masks) are
+  /// copies of their own.
+  MonitorResult monitor;
   /// The colour frame that fired (BGR), for reports.
   cv::Mat frame_bgr;
 };

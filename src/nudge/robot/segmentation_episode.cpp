@@ -1,5 +1,6 @@
 #include "nudge/robot/segmentation_episode.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -104,6 +105,8 @@ std::string EpisodeConfig::validate() const {
     e << "segmenter." << s1;
   else if (const std::string s2 = planner.validate(); !s2.empty())
     e << "planner." << s2;
+  else if (!(initial_max_object_radius_m >= 0.0))
+    e << "initial_max_object_radius_m = " << initial_max_object_radius_m << " must be >= 0";
   else if (const std::string s3 = executor.validate(); !s3.empty())
     e << "executor." << s3;
   return e.str();
@@ -247,7 +250,11 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
     std::vector<std::string> labels;
     if (analysis.fresh()) {
       const std::vector<ObjectHypothesis>& initial = analysis.initialHypotheses();
-      const int i = choosePushHypothesis(initial, config.planner);
+      PushPlannerConfig initial_planner = config.planner;
+      if (config.initial_max_object_radius_m > 0.0)
+        initial_planner.max_object_radius_m =
+            std::min(initial_planner.max_object_radius_m, config.initial_max_object_radius_m);
+      const int i = choosePushHypothesis(initial, initial_planner);
       if (i >= 0) {
         candidates.push_back(initial[static_cast<std::size_t>(i)]);
         labels.push_back("initial " + std::to_string(initial[static_cast<std::size_t>(i)].id));

@@ -45,6 +45,11 @@ struct EpisodeConfig {
   double settle_s = 0.6;
   /// Restarts with new hypotheses when a push changed nothing or the object was lost (§3.3.1).
   int max_restarts = 3;
+  /// The largest radius (PushPlan::object_radius_m) of an initial hypothesis chosen to be pushed;
+  /// 0 = planner.max_object_radius_m. Once pushed, a tracked hypothesis may grow up to the
+  /// planner's limit. A pipeline that grasps what it segments sets this to what its gripper
+  /// can hold (robot/pipeline.hpp), so that it does not start on a box wider than the hand.
+  double initial_max_object_radius_m = 0.0;
   HypothesisConfig hypotheses;
   SegmenterConfig segmenter;
   /// Push planning (§3.2.1) with a longer push than the planner's free-standing default: in a

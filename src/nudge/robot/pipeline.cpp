@@ -1,0 +1,240 @@
+#include "nudge/robot/pipeline.hpp"
+
+#include <chrono>
+#include <sstream>
+#include <utility>
+
+#include "nudge/core/check.hpp"
+#include "nudge/geometry/kdtree.hpp"
+#include "nudge/geometry/point_cloud.hpp"
+
+namespace nudge::robot {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double secondsSince(Clock::time_point t0) {
+  return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+/// The selected hypothesis of a push, or nullptr.
+const TrackedHypothesis* selectedOf(const PushRecord& r) {
+  for (const TrackedHypothesis& t : r.hypotheses)
+    if (t.id == r.selected_id) return &t;
+  return nullptr;
+}
+
+Eigen::Vector3d centroid(const std::vector<Eigen::Vector3f>& points) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : points) c += p.cast<double>();
+  return points.empty() ? c : Eigen::Vector3d(c / static_cast<double>(points.size()));
+}
+
+}  // namespace
+
+const char* toString(PipelineStage stage) {
+  switch (stage) {
+    case PipelineStage::kSegment: return "segment";
+    case PipelineStage::kLearn: return "learn";
+    case PipelineStage::kComplete: return "complete";
+    case PipelineStage::kMesh: return "mesh";
+    case PipelineStage::kPlan: return "plan";
+    case PipelineStage::kGrasp: return "grasp";
+  }
+  return "?";
+}
+
+std::string PipelineConfig::validate() const {
+  std::ostringstream e;
+  if (const std::string s = episode.validate(); !s.empty())
+    e << "episode." << s;
+  else if (const std::string s1 = planner.validate(); !s1.empty())
+    e << "planner." << s1;
+  else if (const std::string s2 = executor.validate(); !s2.empty())
+    e << "executor." << s2;
+  else if (!(object_clearance_m >= 0.0 && object_clearance_m <= 0.1))
+    e << "object_clearance_m = " << object_clearance_m << " must be in [0, 0.1]";
+  else if (!(look_settle_s >= 0.0 && look_settle_s <= 10.0))
+    e << "look_settle_s = " << look_settle_s << " must be in [0, 10]";
+  return e.str();
+}
+
+const StageReport* PipelineResult::stage(PipelineStage s) const {
+  for (const StageReport& r : stages)
+    if (r.stage == s) return &r;
+  return nullptr;
+}
+
+double PipelineResult::seconds() const {
+  double s = 0;
+  for (const StageReport& r : stages) s += r.seconds;
+  return s;
+}
+
+CompletionInput completionInputFromEpisode(const EpisodeResult& episode, bool fuse) {
+  CompletionInput input;
+  if (!episode.segmented || episode.pushes.empty()) return input;
+  const PushRecord& last = episode.pushes.back();
+  const int id = episode.segmentation.id;
+  {
+    CompletionView view;
+    view.object_W = episode.segmentation.confirmed();
+    view.camera = last.after.camera;
+    view.X_WC = last.after.X_WC;
+    view.depth_m = last.after.depth_m;
+    input.views.push_back(std::move(view));
+  }
+  CloudConfig cloud;
+  cloud.pixel_stride = 2;
+  input.scene_R = makeOrganizedCloud(last.after, cloud).cloud.points_W;
+  if (!fuse) return input;
+  const Eigen::Isometry3d& X_final_first = episode.segmentation.X_now_first;
+  for (std::size_t k = episode.pushes.size() - 1; k-- > 0;) {
+    const PushRecord& r = episode.pushes[k];
+    const TrackedHypothesis* t = selectedOf(r);
+    if (t == nullptr || t->id != id) continue;  // another hypothesis was selected then
+    CompletionView view;
+    view.object_W = t->confirmed();
+    if (view.object_W.size() < 30) continue;
+    view.camera = r.after.camera;
+    view.X_WC = r.after.X_WC;
+    view.depth_m = r.after.depth_m;
+    view.X_RW = X_final_first * t->X_now_first.inverse();
+    input.views.push_back(std::move(view));
+  }
+  return input;
+}
+
+ObjectModel objectModelFromEpisode(const EpisodeResult& episode, const std::string& name) {
+  std::vector<SegmentationView> inputs;
+  for (const PushRecord& r : episode.pushes) {
+    const TrackedHypothesis* t = selectedOf(r);
+    if (t == nullptr) continue;
+    SegmentationView v;
+    v.confirmed_W = t->confirmed();
+    v.X_now_first = t->X_now_first;
+    v.hypothesis_id = t->id;
+    v.camera = r.after.camera;
+    v.X_WC = r.after.X_WC;
+    v.push = r.index + 1;
+    inputs.push_back(std::move(v));
+  }
+  return buildObjectModel(name, inputs);
+}
+
+PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& hand,
+                           const PipelineConfig& config, const PushObserver& push_observer,
+                           const StageObserver& stage_observer) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
+  PipelineResult out;
+  // Records a finished stage; returns `ok` so that a failed stage can end the run in one line.
+  const auto finish = [&](PipelineStage stage, Clock::time_point t0, bool ok,
+                          std::string message) {
+    out.stages.push_back({stage, ok, secondsSince(t0), std::move(message)});
+    if (!ok) out.message = std::string(toString(stage)) + " failed: " + out.stages.back().message;
+    if (stage_observer) stage_observer(out.stages.back(), out);
+    return ok;
+  };
+
+  // 1. Segmentation by pushing.
+  Clock::time_point t0 = Clock::now();
+  out.episode = runSegmentationEpisode(robot, camera, config.episode, push_observer);
+  if (!finish(PipelineStage::kSegment, t0, out.episode.segmented, out.episode.message))
+    return out;
+
+  // 2. The learned descriptor.
+  t0 = Clock::now();
+  out.model = objectModelFromEpisode(out.episode, "pipeline");
+  {
+    std::ostringstream m;
+    m << out.model.views.size() << " view(s)";
+    if (!out.model.views.empty()) m << ", " << out.model.views.back().points_W.size() << " points in the last";
+    if (!finish(PipelineStage::kLearn, t0, !out.model.views.empty(), m.str())) return out;
+  }
+
+  // 3. Shape completion and 4. its mesh.
+  t0 = Clock::now();
+  out.completion_input = completionInputFromEpisode(out.episode, config.fuse_push_views);
+  out.completion = completeShape(out.completion_input, config.completion);
+  {
+    std::ostringstream m;
+    if (out.completion.status == CompletionStatus::kCompleted)
+      m << out.completion.points_R.size() << " points from " << out.completion_input.views.size()
+        << " view(s): " << out.completion.num_original << " seen, " << out.completion.num_mirrored
+        << " mirrored, " << out.completion.num_side << " sides, " << out.completion.num_bottom
+        << " bottom";
+    else
+      m << toString(out.completion.status) << ": " << out.completion.message;
+    if (!finish(PipelineStage::kComplete, t0,
+                out.completion.status == CompletionStatus::kCompleted, m.str()))
+      return out;
+  }
+  t0 = Clock::now();
+  out.mesh = shape::meshFromPoints(out.completion.points_R, {}, config.mesh);
+  if (!finish(PipelineStage::kMesh, t0, !out.mesh.mesh.faces.empty(), out.mesh.message))
+    return out;
+
+  // 5. The grasp plan, on a frame with the head turned to the object. The object has not moved
+  // since the last push's frame after, in which the completion is expressed (R = W).
+  t0 = Clock::now();
+  const Eigen::Vector3d center = centroid(out.completion.points_R);
+  robot.park();
+  robot.lookAt(center);
+  robot.wait(config.look_settle_s);
+  out.grasp_frame = camera.capture();
+  {
+    CloudConfig cc;
+    cc.pixel_stride = 2;
+    const OrganizedCloud organized = makeOrganizedCloud(out.grasp_frame, cc);
+    const KdTree3f object_tree(out.completion.points_R);
+    std::vector<int> keep;
+    keep.reserve(organized.cloud.size());
+    const float clearance2 = static_cast<float>(config.object_clearance_m * config.object_clearance_m);
+    for (int i = 0; i < static_cast<int>(organized.cloud.size()); ++i)
+      if (object_tree.nearest(organized.cloud.points_W[i]).sq_dist > clearance2) keep.push_back(i);
+    out.grasp_input.scene_W = organized.cloud.subset(keep);
+  }
+  out.grasp_input.object_W = PointCloud::fromPoints(out.completion.points_R);
+  if (out.completion.symmetry.support_index >= 0)
+    out.grasp_input.support_W =
+        out.completion.support.planes[static_cast<std::size_t>(out.completion.symmetry.support_index)]
+            .plane;
+  out.grasp_input.robot_W = out.grasp_frame.X_WC.translation();
+  out.gripper = toGripperModel(hand);
+  out.plan = grasp::planGrasps(out.grasp_input, out.gripper, config.planner);
+  {
+    std::ostringstream m;
+    if (out.plan.status == grasp::GraspPlanStatus::kPlanned) {
+      const grasp::GraspCandidate& b = out.plan.best();
+      m << out.plan.candidates.size() << " candidates; best score " << b.score << ", width "
+        << 1000.0 * b.width_m << " mm, tilt " << b.tilt_deg << " deg";
+    } else {
+      m << out.plan.message;
+    }
+    if (!finish(PipelineStage::kPlan, t0, out.plan.status == grasp::GraspPlanStatus::kPlanned,
+                m.str()))
+      return out;
+  }
+
+  // 6. The reactive grasp and the lift.
+  t0 = Clock::now();
+  const GraspTarget target = GraspTarget::fromCandidate(
+      out.plan.best(), out.grasp_input.object_W.points_W, out.gripper);
+  out.grasp = executeGrasp(robot, camera, hand, target, config.executor, config.monitor);
+  out.lift_frame = camera.capture();
+  out.lifted = out.grasp.held();
+  {
+    std::ostringstream m;
+    m << toString(out.grasp.outcome) << " after " << out.grasp.corrections << " correction(s), "
+      << out.grasp.collisions.size() << " collision(s): " << out.grasp.message;
+    finish(PipelineStage::kGrasp, t0, out.lifted, m.str());
+  }
+  if (out.lifted) {
+    std::ostringstream m;
+    m << "lifted the object after " << out.grasp.corrections << " correction(s)";
+    out.message = m.str();
+  }
+  return out;
+}
+
+}  // namespace nudge::robot

@@ -1,0 +1,115 @@
+#pragma once
+// The whole interactive pipeline on one scene, as a behaviour on the abstract robot::Robot and
+// robot::Camera (it runs unchanged on a real robot):
+//   1. segmentation by pushing (§3.2-3.4): runSegmentationEpisode();
+//   2. the learned descriptor (§3.5): the confirmed points after each push are the views of an
+//      object model (recognition/object_model.hpp);
+//   3. shape completion by symmetry (ch. 4) of the final segmentation, the views of earlier
+//      pushes fused by the estimated motions (§6.2.3), and a mesh of it (§4.3);
+//   4. a grasp planned on the completed points (grasp/grasp_planner.hpp) against what the head
+//      camera sees of the rest of the scene, on the completion's support plane;
+//   5. the reactive grasp (ch. 5): executeGrasp() with the collision monitor on every frame,
+//      correcting until the grasp succeeds, then the lift.
+// Every stage reports its wall time; a stage that fails ends the run with the reason in
+// PipelineResult::message (never a throw for what the robot or perception found).
+
+#include <Eigen/Geometry>
+#include <functional>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "nudge/core/rgbd_frame.hpp"
+#include "nudge/grasp/grasp_planner.hpp"
+#include "nudge/recognition/object_model.hpp"
+#include "nudge/robot/grasp_executor.hpp"
+#include "nudge/robot/segmentation_episode.hpp"
+#include "nudge/shape/surface_mesh.hpp"
+#include "nudge/shape/symmetry_completion.hpp"
+
+namespace nudge::robot {
+
+/// The stages of runPipeline(), in order.
+enum class PipelineStage { kSegment, kLearn, kComplete, kMesh, kPlan, kGrasp };
+const char* toString(PipelineStage stage);  ///< "segment", "learn", "complete", ...
+
+/// Options of runPipeline().
+struct PipelineConfig {
+  /// Segmentation (§3.2-3.4): 5 pushes, starting on an initial hypothesis of at most 9 cm
+  /// radius -- the 10-cm gripper holds objects up to ~8 cm across, and a start on a larger
+  /// hypothesis segments a box or pitcher it cannot grasp.
+  EpisodeConfig episode = [] {
+    EpisodeConfig c;
+    c.initial_max_object_radius_m = 0.09;
+    return c;
+  }();
+  SymmetryCompletionConfig completion;    ///< ch. 4
+  bool fuse_push_views = true;            ///< §6.2.3: complete from the views of all pushes
+  shape::MeshConfig mesh;                 ///< §4.3 (Poisson by default)
+  grasp::GraspPlannerConfig planner;
+  /// Scene points within this of a completed point are the object's own, not obstacles: the
+  /// segmentation misses parts of the object's surface, which the completion covers within a
+  /// few millimetres (eval shape: 3-4 mm mean, 15 mm on the worst object).
+  double object_clearance_m = 0.015;
+  /// Time the head is given to turn to the object before the grasp frame [s].
+  double look_settle_s = 1.0;
+  /// The reactive grasp: the tracked strategy (the best of nudge eval grasp).
+  GraspExecutorConfig executor = [] {
+    GraspExecutorConfig c;
+    c.strategy = ReactionStrategy::kTracked;
+    return c;
+  }();
+  CollisionMonitorConfig monitor;
+  /// Empty if valid, otherwise a message naming field, value and constraint.
+  std::string validate() const;
+};
+
+/// One finished stage.
+struct StageReport {
+  PipelineStage stage = PipelineStage::kSegment;
+  bool ok = false;
+  double seconds = 0;
+  std::string message;  ///< one line
+};
+
+/// Everything runPipeline() did; the fields of stages not reached stay empty.
+struct PipelineResult {
+  std::vector<StageReport> stages;  ///< in order, the last one the failed one if any
+  EpisodeResult episode;
+  ObjectModel model;               ///< the learned descriptor: one view per push
+  CompletionInput completion_input;  ///< in R = W at the time of the last push's frame after
+  CompletionResult completion;
+  shape::MeshResult mesh;
+  grasp::GripperModel gripper;     ///< the hand's collision model the grasp was planned with
+  RgbdFrame grasp_frame;           ///< the frame the grasp was planned in (head on the object)
+  grasp::GraspInput grasp_input;
+  grasp::GraspPlan plan;
+  GraspExecutionResult grasp;
+  RgbdFrame lift_frame;            ///< the frame after the lift
+  bool lifted = false;             ///< the robot's own test: the jaws still hold it after the hold
+  std::string message;             ///< one line: the outcome
+
+  const StageReport* stage(PipelineStage s) const;  ///< nullptr if not reached
+  double seconds() const;                           ///< sum over the stages
+};
+
+/// Called after each stage (progress output); the episode's pushes go to the push observer.
+using StageObserver = std::function<void(const StageReport&, const PipelineResult&)>;
+
+/// The completion input of an episode's final segmentation: the principal view is the
+/// segmentation in the last push's frame after; with `fuse`, every earlier push that confirmed
+/// points on the same hypothesis adds its view, mapped into the last frame by the motion since
+/// (X_final_first * X_k_first^-1). Empty views if nothing was segmented.
+CompletionInput completionInputFromEpisode(const EpisodeResult& episode, bool fuse = true);
+
+/// The object model (§3.5) of an episode's segmentation: one view per push, the selected
+/// hypothesis's confirmed points and its motion.
+ObjectModel objectModelFromEpisode(const EpisodeResult& episode, const std::string& name);
+
+/// Runs the pipeline (header comment) with `robot` and `camera`; `hand` is the robot's hand.
+/// Throws nudge::Error only for an invalid config.
+PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& hand,
+                           const PipelineConfig& config, const PushObserver& push_observer = {},
+                           const StageObserver& stage_observer = {});
+
+}  // namespace nudge::robot
