@@ -56,7 +56,7 @@ Run registerSegment(CLI::App& app) {
   sub->add_option("--record", o->record,
                   "Also write a recording of the episode into this directory (initial frame, "
                   "per push the frames before and after it and push.json) for nudge "
-                  "segment-recorded");
+                  "segment-recorded (a new or empty directory)");
   return [o]() {
     sim::SceneConfig scene;
     scene.seed = o->seed;
@@ -66,7 +66,14 @@ Run registerSegment(CLI::App& app) {
     scene.depth = sim::parseDepthMode(o->depth);
     if (std::string e = scene.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(o->out);
-    if (!o->record.empty()) ensureWritableDir(o->record);
+    if (!o->record.empty()) {
+      // A push-K/ left from a longer recording would be replayed as part of this one.
+      NUDGE_CHECK(!std::filesystem::exists(o->record) ||
+                      (std::filesystem::is_directory(o->record) &&
+                       std::filesystem::is_empty(o->record)),
+                  o->record, ": a recording needs a new or empty directory");
+      ensureWritableDir(o->record);
+    }
     robot::EpisodeConfig config;
     config.num_pushes = o->pushes;
 
