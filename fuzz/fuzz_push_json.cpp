@@ -50,8 +50,9 @@ namespace {
 
 enum Part { kRecordedPush, kAfterCamera, kSegmentation, kEpisodePush, kNumParts };
 
+constexpr std::array<const char*, 3> kFrameFiles = {"color.png", "depth.png", "camera.json"};
 std::array<std::string, kNumParts> g_default;  // the valid files
-fs::path g_frames;                             // a valid 8x6 frame (color, depth, camera.json)
+std::array<std::string, 3> g_frame;            // a valid 8x6 frame's files (kFrameFiles)
 
 RgbdFrame defaultFrame() {
   RgbdFrame f;
@@ -66,17 +67,20 @@ RgbdFrame defaultFrame() {
   return f;
 }
 
-void copyFrame(const fs::path& to) {
+/// Writes the valid frame into `to` (from memory: std::filesystem::copy_file fails with EINTR
+/// when libFuzzer's timer signal interrupts its sendfile).
+void writeFrame(const fs::path& to) {
   fs::create_directories(to);
-  for (const char* name : {"color.png", "depth.png", "camera.json"})
-    fs::copy_file(g_frames / name, to / name, fs::copy_options::overwrite_existing);
+  for (std::size_t i = 0; i < kFrameFiles.size(); ++i) writeFile(to / kFrameFiles[i], g_frame[i]);
 }
 
 }  // namespace
 
 void setUp() {
-  g_frames = freshDir("frame");
-  saveFrame(defaultFrame(), g_frames);
+  const fs::path frame_dir = freshDir("frame");
+  saveFrame(defaultFrame(), frame_dir);
+  for (std::size_t i = 0; i < kFrameFiles.size(); ++i)
+    g_frame[i] = readFile(frame_dir / kFrameFiles[i]);
   g_default[kRecordedPush] = Json{{"push", 1},
                                   {"target", "initial 3"},
                                   {"hypothesis_id", 3},
@@ -87,7 +91,7 @@ void setUp() {
                                   {"outcome", "pushed"},
                                   {"message", "pushed 150 mm"}}
                                  .dump(2);
-  g_default[kAfterCamera] = readFile(g_frames / "camera.json");
+  g_default[kAfterCamera] = g_frame[2];
   const Json pose = {1, 0, 0, 0.01, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1};
   g_default[kSegmentation] =
       Json{{"pushes", Json::array({{{"push", 1}, {"selected_id", 4}}})},
@@ -159,11 +163,11 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
 
   // A recording: initial/, push-1/{before-1, before-2, after}/, push-1/push.json.
   const fs::path dir = freshDir("recording");
-  copyFrame(dir / "initial");
+  writeFrame(dir / "initial");
   const fs::path push1 = dir / "push-1";
-  copyFrame(push1 / "before-1");
-  if (!delete_frame) copyFrame(push1 / "before-2");
-  copyFrame(push1 / "after");
+  writeFrame(push1 / "before-1");
+  if (!delete_frame) writeFrame(push1 / "before-2");
+  writeFrame(push1 / "after");
   writeFile(push1 / "after" / "camera.json", content(kAfterCamera));
   writeFile(push1 / "push.json", content(kRecordedPush));
   if (gap) fs::create_directories(dir / "push-3");
