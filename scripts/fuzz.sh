@@ -17,7 +17,7 @@ if ! [[ $seconds =~ ^[0-9]+$ ]] || ((seconds < 1)); then
   echo "usage: scripts/fuzz.sh [SECONDS_PER_TARGET >= 1]" >&2
   exit 2
 fi
-all_targets=(frame png point_cloud_ply mesh object_asset object_model)
+all_targets=(frame png point_cloud_ply mesh object_asset object_model push_json)
 read -r -a targets <<<"${NUDGE_FUZZ_TARGETS:-${all_targets[*]}}"
 build=build-fuzz
 jobs=${NUDGE_FUZZ_JOBS:-$(nproc)}
@@ -26,7 +26,7 @@ start=$SECONDS
 # The dictionaries of each target (fuzz/dict/).
 declare -A dicts=(
   [frame]="json png" [png]="png" [point_cloud_ply]="ply" [mesh]="mesh"
-  [object_asset]="json mesh png" [object_model]="json ply"
+  [object_asset]="json mesh png" [object_model]="json ply" [push_json]="json"
 )
 
 work=$(mktemp -d "${TMPDIR:-/tmp}/nudge-fuzz-run.XXXXXX")
