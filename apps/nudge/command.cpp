@@ -23,9 +23,14 @@ const std::vector<Register>& commands() {
   return all;
 }
 
+namespace {
+// Initialized before main(): progress times count from the start of the process.
+const std::chrono::steady_clock::time_point process_start = std::chrono::steady_clock::now();
+}  // namespace
+
 void progress(const std::string& stage, const std::string& message) {
-  static const auto start = std::chrono::steady_clock::now();
-  const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  const double t =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - process_start).count();
   std::fprintf(stderr, "[%7.1f s] %s: %s\n", t, stage.c_str(), message.c_str());
 }
 

@@ -54,7 +54,7 @@ Json poseJson(const Eigen::Isometry3d& X) {
   return a;
 }
 
-Json graspJson(const robot::PipelineResult& r) {
+Json graspJson(const robot::ObjectAttempt& r) {
   Json candidates = Json::array();
   for (std::size_t i = 0; i < r.plan.candidates.size() && i < 5; ++i) {
     const grasp::GraspCandidate& c = r.plan.candidates[i];
@@ -93,12 +93,13 @@ Json graspJson(const robot::PipelineResult& r) {
 /// The report (report.html): every stage with its pictures, then the evaluation.
 void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint64_t seed,
                  const std::string& objects, double wall_s) {
-  const robot::PipelineResult& r = run.result;
+  const robot::PipelineResult& all = run.result;
+  const robot::ObjectAttempt& r = all.final();
   const eval::PipelineSceneResult& s = run.score;
   HtmlReport page("nudge demo: scene " + std::to_string(seed));
-  page.html("<p>" + std::string(r.lifted ? "<span class=\"ok\">lifted</span>"
-                                         : "<span class=\"fail\">not lifted</span>") +
-            " &mdash; " + htmlEscape(r.message.empty() ? "no stage ran" : r.message) +
+  page.html("<p>" + std::string(all.lifted ? "<span class=\"ok\">lifted</span>"
+                                           : "<span class=\"fail\">not lifted</span>") +
+            " &mdash; " + htmlEscape(all.message.empty() ? "no stage ran" : all.message) +
             ". Objects: " + htmlEscape(objects.empty() ? "built-in procedural set" : objects) +
             ". Wall time " + fmt(wall_s, 1) + " s. Files: <a href=\"summary.json\">summary.json</a>, "
             "<a href=\"segmentation/segmentation.json\">segmentation/</a>, "
@@ -109,12 +110,18 @@ void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint
   {
     std::vector<std::vector<std::string>> rows;
     std::string data;
-    for (const robot::StageReport& st : r.stages) {
-      rows.push_back({robot::toString(st.stage), st.ok ? "ok" : "FAILED", fmt(st.seconds, 1),
-                      st.message});
-      data += std::string(robot::toString(st.stage)) + " " + fmt(st.seconds, 3) + "\n";
-    }
-    page.table({"stage", "result", "seconds", "what happened"}, rows);
+    for (std::size_t k = 0; k < all.attempts.size(); ++k)
+      for (const robot::StageReport& st : all.attempts[k].stages) {
+        rows.push_back({std::to_string(k + 1), robot::toString(st.stage), st.ok ? "ok" : "FAILED",
+                        fmt(st.seconds, 1), st.message});
+        data += (all.attempts.size() > 1 ? std::to_string(k + 1) + ":" : std::string()) +
+                robot::toString(st.stage) + " " + fmt(st.seconds, 3) + "\n";
+      }
+    if (all.attempts.size() > 1)
+      page.paragraph("The first " + std::to_string(all.attempts.size() - 1) +
+                     " object(s) were not lifted, so the robot segmented another one; the "
+                     "sections below show the last object.");
+    page.table({"object", "stage", "result", "seconds", "what happened"}, rows);
     if (!data.empty())
       page.plot({{data},
                  "set style fill solid 0.75 border -1\nset boxwidth 0.6\nset ylabel 'wall time [s]'\n"
@@ -329,12 +336,14 @@ Run registerDemo(CLI::App& app) {
                           r.update.message.c_str());
             progress("segment", line);
           },
-          [&](const robot::StageReport& s, const robot::PipelineResult&) {
-            progress(robot::toString(s.stage),
+          [&](const robot::StageReport& s, const robot::ObjectAttempt&, int attempt) {
+            progress(std::string(robot::toString(s.stage)) +
+                         (attempt > 0 ? " (object " + std::to_string(attempt + 1) + ")" : ""),
                      std::string(s.ok ? "" : "FAILED: ") + s.message + " (" + fmt(s.seconds, 1) + " s)");
           });
     }();
-    const robot::PipelineResult& r = run.result;
+    const robot::PipelineResult& all = run.result;
+    const robot::ObjectAttempt& r = all.final();
 
     progress("demo", "writing " + out.string());
     robot::writeEpisode(out / "segmentation", r.episode);
@@ -353,21 +362,24 @@ Run registerDemo(CLI::App& app) {
     writeReport(out, run, o->seed, o->objects, wall_s);
     Json summary = {{"seed", o->seed},
                     {"objects", o->objects.empty() ? "built-in" : o->objects},
-                    {"lifted", r.lifted},
-                    {"message", r.message},
+                    {"lifted", all.lifted},
+                    {"message", all.message},
+                    {"objects_tried", all.attempts.size()},
                     {"stages", Json::array()},
                     {"wall_seconds", wall_s},
                     {"evaluation", eval::pipelineSceneJson(run.score)}};
-    for (const robot::StageReport& s : r.stages)
-      summary["stages"].push_back({{"stage", robot::toString(s.stage)},
-                                   {"ok", s.ok},
-                                   {"seconds", s.seconds},
-                                   {"message", s.message}});
+    for (std::size_t k = 0; k < all.attempts.size(); ++k)
+      for (const robot::StageReport& s : all.attempts[k].stages)
+        summary["stages"].push_back({{"object", k + 1},
+                                     {"stage", robot::toString(s.stage)},
+                                     {"ok", s.ok},
+                                     {"seconds", s.seconds},
+                                     {"message", s.message}});
     writeJsonFile(out / "summary.json", summary);  // last: its presence means the run is complete
-    std::printf("demo seed %llu: %s; segmentation F1 %.2f (truth), %zu stage(s) in %.0f s; wrote %s\n",
+    std::printf("demo seed %llu: %s; segmentation F1 %.2f (truth), %zu object(s) tried in %.0f s; wrote %s\n",
                 static_cast<unsigned long long>(o->seed),
-                r.message.empty() ? "nothing done" : r.message.c_str(), run.score.f1,
-                r.stages.size(), wall_s, (out / "report.html").c_str());
+                all.message.empty() ? "nothing done" : all.message.c_str(), run.score.f1,
+                all.attempts.size(), wall_s, (out / "report.html").c_str());
     return 0;
   };
 }

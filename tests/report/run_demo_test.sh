@@ -47,18 +47,30 @@ def check(cond, what):
 s = json.load(open(os.path.join(out, "summary.json")))
 for key in ("seed", "lifted", "message", "stages", "wall_seconds", "evaluation"):
     check(key in s, "summary.json lacks " + key)
-names = [st["stage"] for st in s["stages"]]
 order = ["segment", "learn", "complete", "mesh", "plan", "grasp"]
-check(names == order[:len(names)] and names, "stages out of order: %s" % names)
-for st in s["stages"][:-1]:
-    check(st["ok"], "stage %s failed but the run went on" % st["stage"])
-for st in s["stages"]:
-    check(st["seconds"] >= 0, "negative time")
-    check(re.search(r"\] %s: .*\(\d+\.\d s\)" % st["stage"], err), "no progress line for " + st["stage"])
-check(len(re.findall(r"\] segment: push \d of 2", err)) == 2, "not one progress line per push")
+objects = sorted({st["object"] for st in s["stages"]})
+check(objects == list(range(1, len(objects) + 1)) and objects, "objects %s" % objects)
+check(s["objects_tried"] == len(objects), "objects_tried")
+for k in objects:
+    stages = [st for st in s["stages"] if st["object"] == k]
+    names = [st["stage"] for st in stages]
+    check(names == order[:len(names)], "object %d: stages out of order: %s" % (k, names))
+    for st in stages[:-1]:
+        check(st["ok"], "object %d: stage %s failed but the attempt went on" % (k, st["stage"]))
+    if k < objects[-1]:
+        check(not (names == order and stages[-1]["ok"]), "object %d was lifted, yet another was tried" % k)
+    for st in stages:
+        check(st["seconds"] >= 0, "negative time")
+        tag = st["stage"] + ("" if k == 1 else r" \(object %d\)" % k)
+        check(re.search(r"\] %s: .*\(\d+\.\d s\)" % tag, err), "no progress line for " + tag)
+last = [st for st in s["stages"] if st["object"] == objects[-1]]
+names = [st["stage"] for st in last]
+pushes = re.findall(r"\] segment: push (\d) of 2", err)
+check(1 <= len(pushes) <= 2 * len(objects), "push progress lines: %s" % pushes)
 e = s["evaluation"]
-check(0.0 <= e["f1"] <= 1.0 and len(e["pushes"]) == 2, "evaluation figures")
-check(s["lifted"] == (names == order and s["stages"][-1]["ok"]), "lifted disagrees with the stages")
+check(0.0 <= e["f1"] <= 1.0 and 1 <= len(e["pushes"]) <= 2, "evaluation figures")
+check(e["attempts"] == len(objects), "evaluation attempts")
+check(s["lifted"] == (names == order and last[-1]["ok"]), "lifted disagrees with the stages")
 check(os.path.isfile(os.path.join(out, "segmentation", "segmentation.json")), "no episode")
 for k in (1, 2):
     for f in ("push.json", "change.png", "overlay.png", "confirmed.ply"):

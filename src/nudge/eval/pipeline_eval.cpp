@@ -52,42 +52,18 @@ std::vector<PushTruth> scorePushes(const robot::EpisodeResult& episode,
 
 }  // namespace
 
-SimPipelineRun runSimPipeline(const sim::SceneConfig& scene, const robot::PipelineConfig& config,
-                              const PipelineCriteria& criteria,
-                              const robot::PushObserver& push_observer,
-                              const robot::StageObserver& stage_observer) {
-  if (const std::string e = scene.validate(); !e.empty()) NUDGE_FAIL(e);
-  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
-  const auto world = sim::World::create(scene);
-  sim::SimRobot robot(*world);
-  sim::SimCamera camera(*world);
-  SimPipelineRun run;
-  robot.park();  // the episode's first frame is taken with the hand parked: so is this truth
-  run.instances_initial = world->renderInstances();
-  run.objects_initial = world->objects();
-  run.result = robot::runPipeline(
-      robot, camera, world->handGeometry(), config,
-      [&](const robot::PushRecord& r) {
-        run.instances_after.push_back(world->renderInstances());
-        if (push_observer) push_observer(r);
-      },
-      [&](const robot::StageReport& s, const robot::PipelineResult& partial) {
-        // The grasp stage moves the object: its pose for the completion's truth is this one.
-        if (s.stage == robot::PipelineStage::kSegment) run.objects_segmented = world->objects();
-        if (stage_observer) stage_observer(s, partial);
-      });
-  run.objects_final = world->objects();
+namespace {
 
-  // Scoring against the truth.
-  const robot::PipelineResult& r = run.result;
-  PipelineSceneResult& score = run.score;
-  score.seed = scene.seed;
+/// One attempt scored against its truth.
+PipelineSceneResult scoreAttempt(const robot::ObjectAttempt& r, const SimPipelineRun::AttemptTruth& truth,
+                                 const robot::PipelineConfig& config, const PipelineCriteria& criteria) {
+  PipelineSceneResult score;
   score.message = r.message;
   for (const robot::StageReport& s : r.stages) {
-    score.stage_seconds[robot::toString(s.stage)] = s.seconds;
+    score.stage_seconds[robot::toString(s.stage)] += s.seconds;
     score.reached = robot::toString(s.stage);
   }
-  score.pushes = scorePushes(r.episode, run.instances_after, run.objects_segmented,
+  score.pushes = scorePushes(r.episode, truth.instances_after, truth.objects_segmented,
                              config.episode.segmenter.cloud.pixel_stride);
   int instance = 0;
   if (r.episode.segmented && !score.pushes.empty()) {
@@ -96,7 +72,7 @@ SimPipelineRun runSimPipeline(const sim::SceneConfig& scene, const robot::Pipeli
     instance = score.pushes.back().instance;
   }
   score.segmented = r.episode.segmented && score.f1 >= criteria.min_f1;
-  const sim::GroundTruthObject* before = findInstance(run.objects_segmented, instance);
+  const sim::GroundTruthObject* before = findInstance(truth.objects_segmented, instance);
   if (before != nullptr && r.completion.status == CompletionStatus::kCompleted) {
     const TriangleMesh mesh = transformed(readObj(before->asset.visual), before->X_WO);
     score.shape = compareShapes(r.completion.points_R, mesh);
@@ -108,11 +84,59 @@ SimPipelineRun runSimPipeline(const sim::SceneConfig& scene, const robot::Pipeli
   score.corrections = r.grasp.corrections;
   score.collisions = static_cast<int>(r.grasp.collisions.size());
   if (before != nullptr && r.stage(robot::PipelineStage::kGrasp) != nullptr) {
-    const sim::GroundTruthObject* after = findInstance(run.objects_final, instance);
+    const sim::GroundTruthObject* after = findInstance(truth.objects_final, instance);
     score.object_rise_m =
         after != nullptr ? after->X_WO.translation().z() - before->X_WO.translation().z() : 0.0;
     score.lifted =
         score.held && score.object_rise_m >= criteria.min_rise_fraction * config.executor.lift_m;
+  }
+  return score;
+}
+
+}  // namespace
+
+SimPipelineRun runSimPipeline(const sim::SceneConfig& scene, const robot::PipelineConfig& config,
+                              const PipelineCriteria& criteria,
+                              const robot::PushObserver& push_observer,
+                              const robot::StageObserver& stage_observer) {
+  if (const std::string e = scene.validate(); !e.empty()) NUDGE_FAIL(e);
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
+  const auto world = sim::World::create(scene);
+  sim::SimRobot robot(*world);
+  sim::SimCamera camera(*world);
+  SimPipelineRun run;
+  robot.park();  // the episode's first frame is taken with the hand parked
+  run.objects_initial = world->objects();
+  run.result = robot::runPipeline(
+      robot, camera, world->handGeometry(), config,
+      [&](const robot::PushRecord& r) {
+        if (r.index == 0) run.truth.emplace_back();  // a new attempt's first push
+        run.truth.back().instances_after.push_back(world->renderInstances());
+        if (push_observer) push_observer(r);
+      },
+      [&](const robot::StageReport& s, const robot::ObjectAttempt& partial, int attempt) {
+        while (static_cast<int>(run.truth.size()) <= attempt) run.truth.emplace_back();
+        SimPipelineRun::AttemptTruth& t = run.truth[static_cast<std::size_t>(attempt)];
+        // The grasp stage moves the object: its pose for the completion's truth is this one.
+        if (s.stage == robot::PipelineStage::kSegment) t.objects_segmented = world->objects();
+        t.objects_final = world->objects();
+        if (stage_observer) stage_observer(s, partial, attempt);
+      });
+
+  // Scoring against the truth: every attempt, the last one's figures for the scene.
+  std::vector<PipelineSceneResult> scores;
+  for (std::size_t k = 0; k < run.result.attempts.size(); ++k)
+    scores.push_back(scoreAttempt(run.result.attempts[k], run.truth.at(k), config, criteria));
+  run.score = scores.back();
+  run.score.seed = scene.seed;
+  run.score.attempts = static_cast<int>(scores.size());
+  run.score.message = run.result.message;
+  for (std::size_t k = 0; k + 1 < scores.size(); ++k) {
+    const PipelineSceneResult& e = scores[k];
+    for (const auto& [stage, seconds] : e.stage_seconds) run.score.stage_seconds[stage] += seconds;
+    std::ostringstream line;
+    line << (e.object_id.empty() ? "-" : e.object_id) << ", F1 " << e.f1 << ": " << e.message;
+    run.score.earlier_attempts.push_back(line.str());
   }
   return run;
 }
@@ -186,6 +210,8 @@ nlohmann::json pipelineSceneJson(const PipelineSceneResult& s) {
             {"reached", s.reached},
             {"stage_seconds", s.stage_seconds},
             {"pushes", pushes},
+            {"attempts", s.attempts},
+            {"earlier_attempts", s.earlier_attempts},
             {"message", s.message}};
   if (s.shape)
     j["shape"] = {{"aligned_completed_to_model_mm", s.shape->aligned.completed_to_model_mm},

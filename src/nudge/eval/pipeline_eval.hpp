@@ -60,20 +60,27 @@ struct PipelineSceneResult {
   bool held = false;         ///< the robot's own test
   bool lifted = false;
   int corrections = 0, collisions = 0;
-  std::map<std::string, double> stage_seconds;  ///< per stage reached
+  std::map<std::string, double> stage_seconds;  ///< per stage reached, summed over the attempts
   std::string reached;       ///< the last stage reached
   std::string message;       ///< the pipeline's one line
+  /// Objects tried (robot::PipelineConfig::max_objects); the figures above are the last one's,
+  /// earlier_attempts one line per earlier object (object, F1, the stage that failed).
+  int attempts = 1;
+  std::vector<std::string> earlier_attempts;
 };
 
 /// A pipeline run in a fresh world of `scene`, with the truth its scoring needs.
 struct SimPipelineRun {
   robot::PipelineResult result;
-  cv::Mat instances_initial;             ///< CV_16UC1 of the episode's initial frame
-  std::vector<cv::Mat> instances_after;  ///< per push, of its frame after
+  /// Per attempt (robot::PipelineResult::attempts), the truth its scoring needs.
+  struct AttemptTruth {
+    std::vector<cv::Mat> instances_after;  ///< CV_16UC1, per push, of its frame after
+    std::vector<sim::GroundTruthObject> objects_segmented;  ///< after its segmentation stage
+    std::vector<sim::GroundTruthObject> objects_final;      ///< after its last stage
+  };
+  std::vector<AttemptTruth> truth;
   std::vector<sim::GroundTruthObject> objects_initial;  ///< before the first push
-  std::vector<sim::GroundTruthObject> objects_segmented;  ///< after the segmentation stage
-  std::vector<sim::GroundTruthObject> objects_final;      ///< after the grasp
-  PipelineSceneResult score;
+  PipelineSceneResult score;  ///< of the last attempt (see PipelineSceneResult::attempts)
 };
 
 /// Builds the world of `scene`, runs robot::runPipeline on its robot and camera, records the

@@ -56,18 +56,26 @@ std::string PipelineConfig::validate() const {
     e << "object_clearance_m = " << object_clearance_m << " must be in [0, 0.1]";
   else if (!(look_settle_s >= 0.0 && look_settle_s <= 10.0))
     e << "look_settle_s = " << look_settle_s << " must be in [0, 10]";
+  else if (!(max_objects >= 1 && max_objects <= 10))
+    e << "max_objects = " << max_objects << " must be in [1, 10]";
   return e.str();
 }
 
-const StageReport* PipelineResult::stage(PipelineStage s) const {
+const StageReport* ObjectAttempt::stage(PipelineStage s) const {
   for (const StageReport& r : stages)
     if (r.stage == s) return &r;
   return nullptr;
 }
 
-double PipelineResult::seconds() const {
+double ObjectAttempt::seconds() const {
   double s = 0;
   for (const StageReport& r : stages) s += r.seconds;
+  return s;
+}
+
+double PipelineResult::seconds() const {
+  double s = 0;
+  for (const ObjectAttempt& a : attempts) s += a.seconds();
   return s;
 }
 
@@ -122,23 +130,26 @@ ObjectModel objectModelFromEpisode(const EpisodeResult& episode, const std::stri
   return buildObjectModel(name, inputs);
 }
 
-PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& hand,
-                           const PipelineConfig& config, const PushObserver& push_observer,
-                           const StageObserver& stage_observer) {
-  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
-  PipelineResult out;
+namespace {
+
+/// One object through every stage; `episode` excludes the objects tried before.
+ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
+                         const PipelineConfig& config, const EpisodeConfig& episode,
+                         const PushObserver& push_observer, const StageObserver& stage_observer,
+                         int attempt) {
+  ObjectAttempt out;
   // Records a finished stage; returns `ok` so that a failed stage can end the run in one line.
   const auto finish = [&](PipelineStage stage, Clock::time_point t0, bool ok,
                           std::string message) {
     out.stages.push_back({stage, ok, secondsSince(t0), std::move(message)});
     if (!ok) out.message = std::string(toString(stage)) + " failed: " + out.stages.back().message;
-    if (stage_observer) stage_observer(out.stages.back(), out);
+    if (stage_observer) stage_observer(out.stages.back(), out, attempt);
     return ok;
   };
 
   // 1. Segmentation by pushing.
   Clock::time_point t0 = Clock::now();
-  out.episode = runSegmentationEpisode(robot, camera, config.episode, push_observer);
+  out.episode = runSegmentationEpisode(robot, camera, episode, push_observer);
   if (!finish(PipelineStage::kSegment, t0, out.episode.segmented, out.episode.message))
     return out;
 
@@ -234,6 +245,33 @@ PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& han
     m << "lifted the object after " << out.grasp.corrections << " correction(s)";
     out.message = m.str();
   }
+  return out;
+}
+
+}  // namespace
+
+PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& hand,
+                           const PipelineConfig& config, const PushObserver& push_observer,
+                           const StageObserver& stage_observer) {
+  if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
+  PipelineResult out;
+  EpisodeConfig episode = config.episode;
+  for (int k = 0; k < config.max_objects; ++k) {
+    out.attempts.push_back(
+        runAttempt(robot, camera, hand, config, episode, push_observer, stage_observer, k));
+    const ObjectAttempt& a = out.attempts.back();
+    out.lifted = a.lifted;
+    if (a.lifted) break;
+    // The next episode must not start on this object again: where it was last seen (the
+    // completion, else the segmentation).
+    const std::vector<Eigen::Vector3f>& seen =
+        !a.completion.points_R.empty() ? a.completion.points_R : a.episode.segmentation.points.points_W;
+    episode.excluded_W.insert(episode.excluded_W.end(), seen.begin(), seen.end());
+  }
+  std::ostringstream m;
+  m << (out.attempts.size() == 1 ? "" : "object " + std::to_string(out.attempts.size()) + ": ")
+    << out.final().message;
+  out.message = m.str();
   return out;
 }
 

@@ -10,8 +10,9 @@
 //      camera sees of the rest of the scene, on the completion's support plane;
 //   5. the reactive grasp (ch. 5): executeGrasp() with the collision monitor on every frame,
 //      correcting until the grasp succeeds, then the lift.
-// Every stage reports its wall time; a stage that fails ends the run with the reason in
-// PipelineResult::message (never a throw for what the robot or perception found).
+// Every stage reports its wall time; a stage that fails ends the object's attempt with the reason
+// (never a throw for what the robot or perception found), and the pipeline starts again on
+// another object of the scene, up to PipelineConfig::max_objects.
 
 #include <Eigen/Geometry>
 #include <functional>
@@ -60,6 +61,10 @@ struct PipelineConfig {
     return c;
   }();
   CollisionMonitorConfig monitor;
+  /// Objects tried at most: when an attempt ends without a lift (no segmentation, no grasp, the
+  /// grasp failed), the next one starts a new episode on the current scene, excluding the objects
+  /// tried before (EpisodeConfig::excluded_W). 2: a second object, within the demo's 3 minutes.
+  int max_objects = 2;
   /// Empty if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
 };
@@ -72,8 +77,8 @@ struct StageReport {
   std::string message;  ///< one line
 };
 
-/// Everything runPipeline() did; the fields of stages not reached stay empty.
-struct PipelineResult {
+/// One object's pass through the stages; the fields of stages not reached stay empty.
+struct ObjectAttempt {
   std::vector<StageReport> stages;  ///< in order, the last one the failed one if any
   EpisodeResult episode;
   ObjectModel model;               ///< the learned descriptor: one view per push
@@ -93,8 +98,21 @@ struct PipelineResult {
   double seconds() const;                           ///< sum over the stages
 };
 
-/// Called after each stage (progress output); the episode's pushes go to the push observer.
-using StageObserver = std::function<void(const StageReport&, const PipelineResult&)>;
+/// Everything runPipeline() did: one attempt per object tried, in order.
+struct PipelineResult {
+  std::vector<ObjectAttempt> attempts;
+  bool lifted = false;  ///< the last attempt lifted its object
+  std::string message;  ///< one line: the outcome
+  /// The last attempt: the one that lifted its object, if any. Requires an attempt (there is
+  /// always one after runPipeline()).
+  const ObjectAttempt& final() const { return attempts.back(); }
+  double seconds() const;  ///< over all attempts
+};
+
+/// Called after each stage (progress output) with the attempt it belongs to (0-based); the
+/// episodes' pushes go to the push observer.
+using StageObserver =
+    std::function<void(const StageReport&, const ObjectAttempt&, int attempt)>;
 
 /// The completion input of an episode's final segmentation: the principal view is the
 /// segmentation in the last push's frame after; with `fuse`, every earlier push that confirmed

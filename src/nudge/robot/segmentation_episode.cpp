@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "nudge/core/check.hpp"
+#include "nudge/geometry/kdtree.hpp"
 
 namespace nudge::robot {
 namespace {
@@ -107,12 +108,31 @@ std::string EpisodeConfig::validate() const {
     e << "planner." << s2;
   else if (!(initial_max_object_radius_m >= 0.0))
     e << "initial_max_object_radius_m = " << initial_max_object_radius_m << " must be >= 0";
+  else if (!(excluded_radius_m > 0.0 && excluded_radius_m <= 0.2))
+    e << "excluded_radius_m = " << excluded_radius_m << " must be in (0, 0.2]";
+  else if (!(excluded_share > 0.0 && excluded_share <= 1.0))
+    e << "excluded_share = " << excluded_share << " must be in (0, 1]";
   else if (const std::string s3 = executor.validate(); !s3.empty())
     e << "executor." << s3;
   return e.str();
 }
 
 namespace {
+
+/// The initial hypotheses not lying on EpisodeConfig::excluded_W.
+std::vector<ObjectHypothesis> withoutExcluded(const std::vector<ObjectHypothesis>& hypotheses,
+                                              const EpisodeConfig& config) {
+  if (config.excluded_W.empty()) return hypotheses;
+  const KdTree3f excluded(config.excluded_W);
+  const float r2 = static_cast<float>(config.excluded_radius_m * config.excluded_radius_m);
+  std::vector<ObjectHypothesis> kept;
+  for (const ObjectHypothesis& h : hypotheses) {
+    int near = 0;
+    for (const Eigen::Vector3f& p : h.points.points_W) near += excluded.nearest(p).sq_dist <= r2;
+    if (near < config.excluded_share * static_cast<double>(h.points.size())) kept.push_back(h);
+  }
+  return kept;
+}
 
 /// The perception side of an episode: the initial hypotheses (§3.1), each push's analysis
 /// (§3.3-3.4) and the restarts with new hypotheses (§3.3.1). The live episode and the replay of
@@ -254,10 +274,11 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
       if (config.initial_max_object_radius_m > 0.0)
         initial_planner.max_object_radius_m =
             std::min(initial_planner.max_object_radius_m, config.initial_max_object_radius_m);
-      const int i = choosePushHypothesis(initial, initial_planner);
+      const std::vector<ObjectHypothesis> allowed = withoutExcluded(initial, config);
+      const int i = choosePushHypothesis(allowed, initial_planner);
       if (i >= 0) {
-        candidates.push_back(initial[static_cast<std::size_t>(i)]);
-        labels.push_back("initial " + std::to_string(initial[static_cast<std::size_t>(i)].id));
+        candidates.push_back(allowed[static_cast<std::size_t>(i)]);
+        labels.push_back("initial " + std::to_string(allowed[static_cast<std::size_t>(i)].id));
       }
     } else {
       candidates = pushCandidates(analysis.segmenter(), &labels);

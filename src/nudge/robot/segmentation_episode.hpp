@@ -50,6 +50,12 @@ struct EpisodeConfig {
   /// planner's limit. A pipeline that grasps what it segments sets this to what its gripper
   /// can hold (robot/pipeline.hpp), so that it does not start on a box wider than the hand.
   double initial_max_object_radius_m = 0.0;
+  /// Points of objects not to start on (W): an initial hypothesis with at least excluded_share of
+  /// its points within excluded_radius_m of them is not chosen. A pipeline that failed to grasp
+  /// one object passes its points so that the next episode segments another.
+  std::vector<Eigen::Vector3f> excluded_W;
+  double excluded_radius_m = 0.02;
+  double excluded_share = 0.3;
   HypothesisConfig hypotheses;
   SegmenterConfig segmenter;
   /// Push planning (§3.2.1) with a longer push than the planner's free-standing default: in a

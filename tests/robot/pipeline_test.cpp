@@ -1,0 +1,142 @@
+// The whole pipeline (robot/pipeline.hpp): how an episode becomes the completion's views and the
+// object model, in closed form; the config's checks; and one run in the world, from the first
+// push to the lift, scored against the ground truth (eval/pipeline_eval.hpp).
+
+#include "nudge/robot/pipeline.hpp"
+
+#include <gtest/gtest.h>
+
+#include "nudge/core/check.hpp"
+#include "nudge/eval/pipeline_eval.hpp"
+#include "support/shared_paths.hpp"
+
+namespace nudge {
+namespace {
+
+RgbdFrame flatFrame(double z) {
+  RgbdFrame f;
+  f.camera.width = 64;
+  f.camera.height = 48;
+  f.camera.fx = f.camera.fy = 60.0;
+  f.camera.cx = 31.5;
+  f.camera.cy = 23.5;
+  f.color = cv::Mat(48, 64, CV_8UC3, cv::Scalar(90, 120, 150));
+  f.depth_m = cv::Mat(48, 64, CV_32FC1, cv::Scalar(static_cast<float>(z)));
+  return f;
+}
+
+TrackedHypothesis hypothesis(int id, int confirmed, int candidates, const Eigen::Isometry3d& X) {
+  TrackedHypothesis t;
+  t.id = id;
+  std::vector<Eigen::Vector3f> points;
+  for (int i = 0; i < confirmed + candidates; ++i)
+    points.emplace_back(0.01f * static_cast<float>(i % 10), 0.01f * static_cast<float>(i / 10), 0.8f);
+  t.points = PointCloud::fromPoints(points);
+  t.num_confirmed = confirmed;
+  t.X_now_first = X;
+  return t;
+}
+
+/// Three pushes: hypothesis 7 selected in the first and the last, 9 in the second.
+robot::EpisodeResult threePushes(const Eigen::Isometry3d& X1, const Eigen::Isometry3d& X3) {
+  robot::EpisodeResult e;
+  for (int k = 0; k < 3; ++k) {
+    robot::PushRecord r;
+    r.index = k;
+    r.after = flatFrame(1.0 + 0.1 * k);
+    r.after.X_WC.translation() = Eigen::Vector3d(0.1 * k, 0, 0);
+    r.selected_id = k == 1 ? 9 : 7;
+    r.hypotheses.push_back(hypothesis(7, 40 + 10 * k, 5, k == 0 ? X1 : X3));
+    r.hypotheses.push_back(hypothesis(9, 60, 0, Eigen::Isometry3d::Identity()));
+    e.pushes.push_back(r);
+  }
+  e.segmentation = e.pushes.back().hypotheses.front();
+  e.segmented = true;
+  return e;
+}
+
+TEST(CompletionInputFromEpisode, MapsEarlierViewsOfTheSameHypothesisByTheMotionSince) {
+  Eigen::Isometry3d X1 = Eigen::Isometry3d::Identity();
+  X1.translate(Eigen::Vector3d(0.02, 0, 0));
+  Eigen::Isometry3d X3 = Eigen::Isometry3d::Identity();
+  X3.translate(Eigen::Vector3d(0.05, 0.03, 0)).rotate(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ()));
+  const robot::EpisodeResult e = threePushes(X1, X3);
+  const CompletionInput in = robot::completionInputFromEpisode(e);
+  // The last push (principal, its confirmed points only) and the first; the second selected 9.
+  ASSERT_EQ(in.views.size(), 2u);
+  EXPECT_EQ(in.views[0].object_W.size(), 60u);
+  EXPECT_TRUE(in.views[0].X_RW.isApprox(Eigen::Isometry3d::Identity()));
+  EXPECT_TRUE(in.views[0].X_WC.isApprox(e.pushes[2].after.X_WC));
+  EXPECT_EQ(in.views[1].object_W.size(), 40u);
+  const Eigen::Isometry3d expected = X3 * X1.inverse();
+  EXPECT_TRUE(in.views[1].X_RW.isApprox(expected, 1e-12));
+  EXPECT_TRUE(in.views[1].X_WC.isApprox(e.pushes[0].after.X_WC));
+  // The scene: the last frame's cloud at pixel stride 2.
+  EXPECT_EQ(in.scene_R.size(), 32u * 24u);
+  EXPECT_EQ(robot::completionInputFromEpisode(e, false).views.size(), 1u);
+}
+
+TEST(CompletionInputFromEpisode, NothingSegmentedGivesNoView) {
+  robot::EpisodeResult e = threePushes(Eigen::Isometry3d::Identity(), Eigen::Isometry3d::Identity());
+  e.segmented = false;
+  EXPECT_TRUE(robot::completionInputFromEpisode(e).views.empty());
+  EXPECT_TRUE(robot::completionInputFromEpisode(robot::EpisodeResult{}).views.empty());
+}
+
+TEST(ObjectModelFromEpisode, OneViewPerPushWithTheSelectedHypothesis) {
+  const robot::EpisodeResult e = threePushes(Eigen::Isometry3d::Identity(), Eigen::Isometry3d::Identity());
+  const ObjectModel m = robot::objectModelFromEpisode(e, "test");
+  ASSERT_EQ(m.views.size(), 3u);
+  EXPECT_EQ(m.views[0].points_W.size(), 40u);
+  EXPECT_EQ(m.views[1].points_W.size(), 60u);  // hypothesis 9, selected in push 2
+  EXPECT_EQ(m.views[2].points_W.size(), 60u);
+  EXPECT_EQ(m.views[2].push, 3);
+}
+
+TEST(PipelineConfig, ValidateNamesTheField) {
+  robot::PipelineConfig c;
+  EXPECT_EQ(c.validate(), "");
+  c.object_clearance_m = -0.1;
+  EXPECT_NE(c.validate().find("object_clearance_m"), std::string::npos);
+  c = {};
+  c.episode.num_pushes = 0;
+  EXPECT_NE(c.validate().find("episode."), std::string::npos);
+  c = {};
+  c.executor.max_corrections = -1;
+  EXPECT_NE(c.validate().find("executor."), std::string::npos);
+  c = {};
+  c.max_objects = 0;
+  EXPECT_NE(c.validate().find("max_objects"), std::string::npos);
+}
+
+// A YCB soup can alone on the table: pushed, segmented, completed, planned on, grasped and
+// lifted by the robot; the truth confirms each stage.
+TEST(RunPipeline, SegmentsCompletesGraspsAndLiftsASoupCan) {
+  sim::SceneConfig scene;
+  scene.seed = 3;
+  scene.objects_dir = test::ycbDir();
+  scene.object_ids = {"005_tomato_soup_can"};
+  scene.layout = sim::Layout::kSpread;
+  robot::PipelineConfig config;
+  config.episode.num_pushes = 2;
+  config.max_objects = 1;
+  const eval::SimPipelineRun run = eval::runSimPipeline(scene, config);
+  ASSERT_EQ(run.result.attempts.size(), 1u);
+  const robot::ObjectAttempt& r = run.result.final();
+  ASSERT_EQ(r.stages.size(), 6u) << r.message;
+  for (const robot::StageReport& s : r.stages) EXPECT_TRUE(s.ok) << toString(s.stage) << ": " << s.message;
+  EXPECT_EQ(r.model.views.size(), 2u);
+  EXPECT_GT(r.mesh.mesh.faces.size(), 100u);
+  const eval::PipelineSceneResult& s = run.score;
+  EXPECT_EQ(s.object_id, "005_tomato_soup_can");
+  EXPECT_GE(s.f1, 0.8);
+  ASSERT_TRUE(s.shape.has_value());
+  EXPECT_LE(s.completion_mm, 15.0);
+  EXPECT_TRUE(r.lifted) << r.message;
+  EXPECT_TRUE(s.lifted);
+  EXPECT_GE(s.object_rise_m, 0.05);
+  EXPECT_GT(r.seconds(), 0.0);
+}
+
+}  // namespace
+}  // namespace nudge
