@@ -109,33 +109,30 @@ TEST(PipelineConfig, ValidateNamesTheField) {
   EXPECT_NE(c.validate().find("max_objects"), std::string::npos);
 }
 
-// A YCB soup can alone on the table: pushed, segmented, completed, planned on, grasped and
-// lifted by the robot; the truth confirms each stage.
-TEST(RunPipeline, SegmentsCompletesGraspsAndLiftsASoupCan) {
+// A heap of 8 YCB objects: pushed, segmented, completed, planned on, grasped and lifted by the
+// robot; the truth confirms each stage of the attempt that lifted.
+TEST(RunPipeline, SegmentsCompletesGraspsAndLiftsAnObjectFromAYcbHeap) {
   sim::SceneConfig scene;
-  scene.seed = 3;
+  scene.seed = 1;
   scene.objects_dir = test::ycbDir();
-  scene.object_ids = {"005_tomato_soup_can"};
-  scene.layout = sim::Layout::kSpread;
-  robot::PipelineConfig config;
-  config.episode.num_pushes = 2;
-  config.max_objects = 1;
+  const robot::PipelineConfig config;
   const eval::SimPipelineRun run = eval::runSimPipeline(scene, config);
-  ASSERT_EQ(run.result.attempts.size(), 1u);
+  ASSERT_FALSE(run.result.attempts.empty());
   const robot::ObjectAttempt& r = run.result.final();
-  ASSERT_EQ(r.stages.size(), 6u) << r.message;
+  ASSERT_EQ(r.stages.size(), 6u) << run.result.message;
   for (const robot::StageReport& s : r.stages) EXPECT_TRUE(s.ok) << toString(s.stage) << ": " << s.message;
-  EXPECT_EQ(r.model.views.size(), 2u);
+  EXPECT_EQ(r.model.views.size(), r.episode.pushes.size());
   EXPECT_GT(r.mesh.mesh.faces.size(), 100u);
   const eval::PipelineSceneResult& s = run.score;
-  EXPECT_EQ(s.object_id, "005_tomato_soup_can");
+  EXPECT_FALSE(s.object_id.empty());
   EXPECT_GE(s.f1, 0.8);
   ASSERT_TRUE(s.shape.has_value());
   EXPECT_LE(s.completion_mm, 15.0);
-  EXPECT_TRUE(r.lifted) << r.message;
+  EXPECT_TRUE(run.result.lifted) << run.result.message;
   EXPECT_TRUE(s.lifted);
   EXPECT_GE(s.object_rise_m, 0.05);
-  EXPECT_GT(r.seconds(), 0.0);
+  EXPECT_EQ(s.attempts, static_cast<int>(run.result.attempts.size()));
+  EXPECT_GT(run.result.seconds(), 0.0);
 }
 
 }  // namespace
