@@ -285,6 +285,7 @@ Run registerDemo(CLI::App& app) {
     std::string objects;
     int count = 8;
     int pushes = 5;
+    int max_objects = robot::PipelineConfig{}.max_objects;
     std::string depth = "rgbd";
     std::string out = "out/demo";
   };
@@ -307,6 +308,10 @@ Run registerDemo(CLI::App& app) {
   sub->add_option("--depth", o->depth, "rgbd (structured-light-like noise) or stereo (SGBM)")
       ->check(CLI::IsMember({"rgbd", "stereo"}))
       ->capture_default_str();
+  sub->add_option("--max-objects", o->max_objects,
+                  "Objects tried at most: without a lift, another object is segmented (1..10)")
+      ->check(CLI::Range(1, 10))
+      ->capture_default_str();
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   return [o]() {
     const auto t0 = std::chrono::steady_clock::now();
@@ -322,6 +327,7 @@ Run registerDemo(CLI::App& app) {
     std::filesystem::remove(out / "summary.json");
     robot::PipelineConfig config;
     config.episode.num_pushes = o->pushes;
+    config.max_objects = o->max_objects;
 
     progress("demo", "building scene " + std::to_string(o->seed) + " (" + std::to_string(o->count) +
                          " objects, " + (o->objects.empty() ? "built-in set" : o->objects) + ")");
@@ -392,6 +398,7 @@ Run registerEvalPipeline(CLI::App& eval) {
     std::string objects;
     int count = 8;
     int pushes = 5;
+    int max_objects = robot::PipelineConfig{}.max_objects;
     std::string depth = "rgbd";
     std::string json;
   };
@@ -415,6 +422,10 @@ Run registerEvalPipeline(CLI::App& eval) {
   sub->add_option("--depth", o->depth, "rgbd or stereo")
       ->check(CLI::IsMember({"rgbd", "stereo"}))
       ->capture_default_str();
+  sub->add_option("--max-objects", o->max_objects,
+                  "Objects tried per scene at most (1..10)")
+      ->check(CLI::Range(1, 10))
+      ->capture_default_str();
   sub->add_option("--json", o->json, "Result file")->required();
   return [o]() {
     eval::PipelineEvalConfig config;
@@ -424,6 +435,7 @@ Run registerEvalPipeline(CLI::App& eval) {
     config.count = o->count;
     config.depth = sim::parseDepthMode(o->depth);
     config.pipeline.episode.num_pushes = o->pushes;
+    config.pipeline.max_objects = o->max_objects;
     ensureWritableDir(fs::absolute(o->json).parent_path());
     const eval::PipelineEvalResult r = [&] {
       const QuietStdout quiet;  // PCL's Poisson prints to stdout

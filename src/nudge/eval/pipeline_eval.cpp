@@ -242,7 +242,8 @@ void writePipelineEvalJson(const PipelineEvalResult& result, const PipelineEvalC
                              {"count", config.count},
                              {"objects", config.objects_dir.string()},
                              {"depth", sim::toString(config.depth)},
-                             {"pushes", config.pipeline.episode.num_pushes}}},
+                             {"pushes", config.pipeline.episode.num_pushes},
+                             {"max_objects", config.pipeline.max_objects}}},
                            {"per_scene", per_scene}});
 }
 
