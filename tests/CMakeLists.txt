@@ -24,6 +24,11 @@ foreach(source ${nudge_test_sources})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 600)
 endforeach()
 
+# The report page of `nudge demo` lives in the CLI (apps/nudge/html_report.*): its test compiles it.
+target_sources(html_report_test PRIVATE ${PROJECT_SOURCE_DIR}/apps/nudge/html_report.cpp)
+target_include_directories(html_report_test PRIVATE ${PROJECT_SOURCE_DIR}/apps/nudge)
+target_link_libraries(html_report_test PRIVATE opencv_imgcodecs)
+
 add_test(NAME firewall COMMAND ${CMAKE_COMMAND} -DSRC=${PROJECT_SOURCE_DIR}/src
                                -P ${CMAKE_CURRENT_SOURCE_DIR}/firewall.cmake)
 add_subdirectory(report)
