@@ -27,6 +27,7 @@ default 35 s, plus at most ~13 s to stop the browser).
 
 import argparse
 import base64
+import glob
 import json
 import os
 import shutil
@@ -160,7 +161,27 @@ class Driver:
             "goog:chromeOptions": {"binary": self.chromium, "args": args},
         }}}
         stage("starting Chromium")
-        status, value = self.call("POST", "/session", caps, cap=30.0)
+        # A browser that exits while starting (seen on a loaded machine: "Chrome instance
+        # exited") is started again, twice at most.
+        # Its singleton files (TMPDIR/org.chromium.Chromium.*; TMPDIR itself cannot move into
+        # the run's folder: the socket path would exceed 108 bytes) are removed when it dies.
+        tmp_pattern = os.path.join(tempfile.gettempdir(), "org.chromium.Chromium.*")
+        for attempt in range(3):
+            before = set(glob.glob(tmp_pattern))
+            status, value = self.call("POST", "/session", caps, cap=30.0)
+            if status == 200 and value and "sessionId" in value:
+                break
+            for pid in self.profile_pids():
+                try:
+                    os.kill(pid, signal.SIGKILL)
+                except OSError:
+                    pass
+            for left in set(glob.glob(tmp_pattern)) - before:
+                shutil.rmtree(left, ignore_errors=True)
+            msg = (value or {}).get("message", "") if isinstance(value, dict) else str(value)
+            if "exited" not in str(msg) or attempt == 2:
+                break
+            time.sleep(1.0)
         if status != 200 or not value or "sessionId" not in value:
             msg = (value or {}).get("message", "no answer") if isinstance(value, dict) else value
             first = str(msg).splitlines()[0] if msg else "unknown error"

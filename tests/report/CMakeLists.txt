@@ -18,7 +18,9 @@ foreach(case good bad bad-page missing-browser)
   add_test(NAME ReportChecker.${name}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_checker_test.sh ${case} ${report_checker}
                    ${report_fixtures} ${report_work})
-  set_tests_properties(ReportChecker.${name} PROPERTIES TIMEOUT 120 LABELS report)
+  # One Chromium at a time: two starting together on 2 loaded cores made one exit at start.
+  set_tests_properties(ReportChecker.${name} PROPERTIES TIMEOUT 120 LABELS report
+                       RESOURCE_LOCK chromium)
 endforeach()
 
 # `nudge demo` as a user runs it, its outputs and its report in headless Chromium.
@@ -31,5 +33,5 @@ foreach(case run bad)
   add_test(NAME Demo.${name}
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/run_demo_test.sh ${case} $<TARGET_FILE:nudge>
                    ${report_checker} ${CMAKE_CURRENT_BINARY_DIR}/demo-${case})
-  set_tests_properties(Demo.${name} PROPERTIES TIMEOUT 600 LABELS report)
+  set_tests_properties(Demo.${name} PROPERTIES TIMEOUT 600 LABELS report RESOURCE_LOCK chromium)
 endforeach()
