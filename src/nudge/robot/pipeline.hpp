@@ -63,8 +63,9 @@ struct PipelineConfig {
   CollisionMonitorConfig monitor;
   /// Objects tried at most: when an attempt ends without a lift (no segmentation, no grasp, the
   /// grasp failed), the next one starts a new episode on the current scene, excluding the objects
-  /// tried before (EpisodeConfig::excluded_W). 2: a second object, within the demo's 3 minutes.
-  int max_objects = 2;
+  /// tried before (EpisodeConfig::excluded_W). 3: in 20 YCB heaps 3, 7 and 9 scenes lifted an
+  /// object within 1, 2 and 3 objects tried (eval pipeline; 113 s per scene on a shared machine).
+  int max_objects = 3;
   /// Empty if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
 };
