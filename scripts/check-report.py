@@ -125,6 +125,9 @@ class Driver:
             status = e.code
         except (socket.timeout, TimeoutError):
             raise Deadline()
+        except (urllib.error.URLError, ConnectionError) as e:
+            raise SetupError("chromedriver stopped answering (%s); log: %s"
+                             % (getattr(e, "reason", e), self.log_path))
         try:
             value = json.loads(payload or b"{}").get("value")
         except ValueError:
@@ -143,8 +146,8 @@ class Driver:
                 status, value = self.call("GET", "/status", cap=1.0)
                 if status == 200 and value and value.get("ready"):
                     break
-            except (urllib.error.URLError, ConnectionError, OSError):
-                pass
+            except (SetupError, urllib.error.URLError, ConnectionError, OSError):
+                pass  # not listening yet
             if time.monotonic() > self.deadline - 1:
                 raise Deadline()
             time.sleep(0.1)

@@ -14,8 +14,10 @@ fail() { echo "FAIL ($case_name): $*" >&2; exit 1; }
 
 # Every process of a run names its temporary folder, which lives under this test's own TMPDIR,
 # so leftovers of this test (and only this test) can be found afterwards.
-tmp="$work/$case_name.tmp"
-rm -rf "$tmp" && mkdir -p "$tmp" || fail "cannot create $tmp"
+# Short, under /tmp: Chromium puts its singleton socket in TMPDIR, and a socket path longer than
+# 108 bytes (a build folder deep in a clone) makes the browser exit at start.
+tmp=$(mktemp -d /tmp/ckr-XXXXXX) || fail "cannot create a temporary folder"
+trap 'rm -rf "$tmp" "$tmp.err"' EXIT
 shot="$work/$case_name.png"
 rm -f "$shot"
 
