@@ -277,16 +277,40 @@ void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint
   page.write(out / "report.html");
 }
 
+/// The options `demo` and `eval pipeline` share: the heap and the pipeline's budget.
+struct HeapOptions {
+  std::string objects;
+  int count = 8;
+  int pushes = 5;
+  int max_objects = robot::PipelineConfig{}.max_objects;
+  std::string depth = "rgbd";
+};
+
+void addHeapOptions(CLI::App* sub, HeapOptions& h) {
+  sub->add_option("--objects", h.objects,
+                  "Object set folder (format of ../shared/assets/ycb/README.md); default: the "
+                  "built-in procedural set");
+  sub->add_option("--count", h.count, "Number of objects in the heap")
+      ->check(CLI::Range(1, 12))
+      ->capture_default_str();
+  sub->add_option("--pushes", h.pushes, "Pushes of the segmentation (1..20)")
+      ->check(CLI::Range(1, 20))
+      ->capture_default_str();
+  sub->add_option("--depth", h.depth, "rgbd (structured-light-like noise) or stereo (SGBM)")
+      ->check(CLI::IsMember({"rgbd", "stereo"}))
+      ->capture_default_str();
+  sub->add_option("--max-objects", h.max_objects,
+                  "Objects tried at most: without a lift, another object is segmented (1..10)")
+      ->check(CLI::Range(1, 10))
+      ->capture_default_str();
+}
+
 }  // namespace
 
 Run registerDemo(CLI::App& app) {
   struct Options {
     std::uint64_t seed = 1;
-    std::string objects;
-    int count = 8;
-    int pushes = 5;
-    int max_objects = robot::PipelineConfig{}.max_objects;
-    std::string depth = "rgbd";
+    HeapOptions heap;
     std::string out = "out/demo";
   };
   auto o = std::make_shared<Options>();
@@ -296,41 +320,26 @@ Run registerDemo(CLI::App& app) {
       "shape completion, mesh, grasp plan, reactive grasp and lift; writes every stage's outputs, "
       "summary.json and report.html");
   sub->add_option("--seed", o->seed, "Scene seed")->capture_default_str();
-  sub->add_option("--objects", o->objects,
-                  "Object set folder (format of ../shared/assets/ycb/README.md); default: the "
-                  "built-in procedural set");
-  sub->add_option("--count", o->count, "Number of objects in the heap")
-      ->check(CLI::Range(1, 12))
-      ->capture_default_str();
-  sub->add_option("--pushes", o->pushes, "Pushes of the segmentation (1..20)")
-      ->check(CLI::Range(1, 20))
-      ->capture_default_str();
-  sub->add_option("--depth", o->depth, "rgbd (structured-light-like noise) or stereo (SGBM)")
-      ->check(CLI::IsMember({"rgbd", "stereo"}))
-      ->capture_default_str();
-  sub->add_option("--max-objects", o->max_objects,
-                  "Objects tried at most: without a lift, another object is segmented (1..10)")
-      ->check(CLI::Range(1, 10))
-      ->capture_default_str();
+  addHeapOptions(sub, o->heap);
   sub->add_option("--out", o->out, "Output directory")->capture_default_str();
   return [o]() {
     const auto t0 = std::chrono::steady_clock::now();
     sim::SceneConfig scene;
     scene.seed = o->seed;
-    scene.objects_dir = o->objects;
-    scene.count = o->count;
-    scene.depth = sim::parseDepthMode(o->depth);
+    scene.objects_dir = o->heap.objects;
+    scene.count = o->heap.count;
+    scene.depth = sim::parseDepthMode(o->heap.depth);
     if (std::string e = scene.validate(); !e.empty()) NUDGE_FAIL(e);
     const fs::path out = o->out;
     ensureWritableDir(out);
     // A previous run's summary must not pass for this one's while it runs.
     std::filesystem::remove(out / "summary.json");
     robot::PipelineConfig config;
-    config.episode.num_pushes = o->pushes;
-    config.max_objects = o->max_objects;
+    config.episode.num_pushes = o->heap.pushes;
+    config.max_objects = o->heap.max_objects;
 
-    progress("demo", "building scene " + std::to_string(o->seed) + " (" + std::to_string(o->count) +
-                         " objects, " + (o->objects.empty() ? "built-in set" : o->objects) + ")");
+    progress("demo", "building scene " + std::to_string(o->seed) + " (" + std::to_string(o->heap.count) +
+                         " objects, " + (o->heap.objects.empty() ? "built-in set" : o->heap.objects) + ")");
     eval::SimPipelineRun run = [&] {
       const QuietStdout quiet;  // PCL's Poisson prints "Vertex pair not in list" to stdout
       return eval::runSimPipeline(
@@ -338,7 +347,7 @@ Run registerDemo(CLI::App& app) {
           [&](const robot::PushRecord& r) {
             char line[600];
             std::snprintf(line, sizeof line, "push %d of %d (%s, %s, %.1f s): %s", r.index + 1,
-                          o->pushes, r.target.c_str(), toString(r.execution.outcome), r.seconds,
+                          o->heap.pushes, r.target.c_str(), toString(r.execution.outcome), r.seconds,
                           r.update.message.c_str());
             progress("segment", line);
           },
@@ -365,9 +374,9 @@ Run registerDemo(CLI::App& app) {
     writeJsonFile(out / "grasp.json", graspJson(r));
     const double wall_s =
         std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    writeReport(out, run, o->seed, o->objects, wall_s);
+    writeReport(out, run, o->seed, o->heap.objects, wall_s);
     Json summary = {{"seed", o->seed},
-                    {"objects", o->objects.empty() ? "built-in" : o->objects},
+                    {"objects", o->heap.objects.empty() ? "built-in" : o->heap.objects},
                     {"lifted", all.lifted},
                     {"message", all.message},
                     {"objects_tried", all.attempts.size()},
@@ -395,11 +404,7 @@ Run registerEvalPipeline(CLI::App& eval) {
   struct Options {
     int scenes = 20;
     std::uint64_t seed = 1;
-    std::string objects;
-    int count = 8;
-    int pushes = 5;
-    int max_objects = robot::PipelineConfig{}.max_objects;
-    std::string depth = "rgbd";
+    HeapOptions heap;
     std::string json;
   };
   auto o = std::make_shared<Options>();
@@ -412,30 +417,17 @@ Run registerEvalPipeline(CLI::App& eval) {
       ->check(CLI::Range(1, 1000))
       ->capture_default_str();
   sub->add_option("--seed", o->seed, "First scene seed")->capture_default_str();
-  sub->add_option("--objects", o->objects,
-                  "Object set folder (format of ../shared/assets/ycb/README.md); default: the "
-                  "built-in procedural set");
-  sub->add_option("--count", o->count, "Objects per heap")->check(CLI::Range(1, 12))->capture_default_str();
-  sub->add_option("--pushes", o->pushes, "Pushes of the segmentation (1..20)")
-      ->check(CLI::Range(1, 20))
-      ->capture_default_str();
-  sub->add_option("--depth", o->depth, "rgbd or stereo")
-      ->check(CLI::IsMember({"rgbd", "stereo"}))
-      ->capture_default_str();
-  sub->add_option("--max-objects", o->max_objects,
-                  "Objects tried per scene at most (1..10)")
-      ->check(CLI::Range(1, 10))
-      ->capture_default_str();
+  addHeapOptions(sub, o->heap);
   sub->add_option("--json", o->json, "Result file")->required();
   return [o]() {
     eval::PipelineEvalConfig config;
     config.scenes = o->scenes;
     config.seed = o->seed;
-    config.objects_dir = o->objects;
-    config.count = o->count;
-    config.depth = sim::parseDepthMode(o->depth);
-    config.pipeline.episode.num_pushes = o->pushes;
-    config.pipeline.max_objects = o->max_objects;
+    config.objects_dir = o->heap.objects;
+    config.count = o->heap.count;
+    config.depth = sim::parseDepthMode(o->heap.depth);
+    config.pipeline.episode.num_pushes = o->heap.pushes;
+    config.pipeline.max_objects = o->heap.max_objects;
     ensureWritableDir(fs::absolute(o->json).parent_path());
     const eval::PipelineEvalResult r = [&] {
       const QuietStdout quiet;  // PCL's Poisson prints to stdout

@@ -9,6 +9,7 @@
 #include <optional>
 
 #include "nudge/core/check.hpp"
+#include "nudge/shape/completion_images.hpp"
 
 namespace nudge::robot {
 namespace {
@@ -91,19 +92,7 @@ cv::Mat drawMeshViews(const TriangleMesh& mesh, const Eigen::Isometry3d& X_WC,
                       const Eigen::Vector3d& up_W, int panel_px) {
   NUDGE_CHECK(!mesh.faces.empty(), "drawMeshViews: the mesh has no faces");
   NUDGE_CHECK(panel_px >= 64, "drawMeshViews: panel_px = ", panel_px, " must be >= 64");
-  const Eigen::Vector3d up = up_W.normalized();
-  Eigen::Vector3d forward = X_WC.linear().col(2);
-  forward -= forward.dot(up) * up;
-  if (forward.norm() < 1e-6) forward = X_WC.linear().col(1);
-  forward.normalize();
-  const Eigen::Vector3d right = forward.cross(up).normalized();
-  struct View {
-    Eigen::Vector3d x, y, toward;
-    const char* name;
-  };
-  const View views[3] = {{right, up, -forward, "front"},
-                         {forward, up, right, "side"},
-                         {right, -forward, up, "top"}};
+  const std::array<OrthographicView, 3> views = orthographicViews(X_WC, up_W);
   Eigen::Vector3d lo = mesh.vertices.front(), hi = lo;
   for (const Eigen::Vector3d& v : mesh.vertices) {
     lo = lo.cwiseMin(v);
@@ -113,7 +102,7 @@ cv::Mat drawMeshViews(const TriangleMesh& mesh, const Eigen::Isometry3d& X_WC,
   const double half = std::max(0.5 * (hi - lo).maxCoeff(), 0.01) * 1.1;
   const double scale = 0.5 * panel_px / half;
   std::vector<cv::Mat> panels;
-  for (const View& v : views) {
+  for (const OrthographicView& v : views) {
     cv::Mat panel(panel_px, panel_px, CV_8UC3, cv::Scalar(255, 255, 255));
     const auto pixel = [&](const Eigen::Vector3d& p) {
       const Eigen::Vector3d q = p - center;

@@ -1,6 +1,7 @@
 #include "nudge/shape/completion_images.hpp"
 
 #include <algorithm>
+#include <array>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 
@@ -53,25 +54,23 @@ cv::Mat drawCompletionSteps(const RgbdFrame& frame, const CompletionResult& resu
   return out;
 }
 
-cv::Mat drawCompletionViews(const CompletionResult& result, const Eigen::Isometry3d& X_RC,
-                            const Eigen::Vector3d& up_R,
-                            const std::vector<Eigen::Vector3f>& truth_R, int panel_px) {
-  NUDGE_CHECK(!result.points_R.empty(), "drawCompletionViews: the completion has no points");
-  NUDGE_CHECK(panel_px >= 64, "drawCompletionViews: panel_px = ", panel_px, " must be >= 64");
+std::array<OrthographicView, 3> orthographicViews(const Eigen::Isometry3d& X_RC,
+                                                  const Eigen::Vector3d& up_R) {
   const Eigen::Vector3d up = up_R.normalized();
   Eigen::Vector3d forward = X_RC.linear().col(2);  // the camera's view direction
   forward -= forward.dot(up) * up;
   if (forward.norm() < 1e-6) forward = X_RC.linear().col(1);
   forward.normalize();
   const Eigen::Vector3d right = forward.cross(up).normalized();
-  // Each panel: image x axis, image up axis, and the depth axis (towards the viewer = larger).
-  struct View {
-    Eigen::Vector3d x, y, toward;
-    const char* name;
-  };
-  const View views[3] = {{right, up, -forward, "front"},
-                         {forward, up, right, "side"},
-                         {right, -forward, up, "top"}};
+  return {{{right, up, -forward, "front"}, {forward, up, right, "side"}, {right, -forward, up, "top"}}};
+}
+
+cv::Mat drawCompletionViews(const CompletionResult& result, const Eigen::Isometry3d& X_RC,
+                            const Eigen::Vector3d& up_R,
+                            const std::vector<Eigen::Vector3f>& truth_R, int panel_px) {
+  NUDGE_CHECK(!result.points_R.empty(), "drawCompletionViews: the completion has no points");
+  NUDGE_CHECK(panel_px >= 64, "drawCompletionViews: panel_px = ", panel_px, " must be >= 64");
+  const std::array<OrthographicView, 3> views = orthographicViews(X_RC, up_R);
   Eigen::Vector3d center = Eigen::Vector3d::Zero();
   for (const auto& p : result.points_R) center += p.cast<double>();
   center /= static_cast<double>(result.points_R.size());
@@ -82,7 +81,7 @@ cv::Mat drawCompletionViews(const CompletionResult& result, const Eigen::Isometr
   half = std::max(half, 0.01) * 1.1;
   const double scale = 0.5 * panel_px / half;
   std::vector<cv::Mat> panels;
-  for (const View& v : views) {
+  for (const OrthographicView& v : views) {
     cv::Mat panel(panel_px, panel_px, CV_8UC3, cv::Scalar(255, 255, 255));
     auto pixel = [&](const Eigen::Vector3d& p) {
       const Eigen::Vector3d q = p - center;

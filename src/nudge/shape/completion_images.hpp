@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <array>
 #include <opencv2/core/mat.hpp>
 #include <vector>
 
@@ -18,6 +19,18 @@ namespace nudge {
 /// that frame's W). Panels are half the frame's size. Throws nudge::Error on an empty frame.
 cv::Mat drawCompletionSteps(const RgbdFrame& frame, const CompletionResult& result,
                             const Eigen::Isometry3d& X_RW = Eigen::Isometry3d::Identity());
+
+/// One orthographic panel's axes in R: the image's x and up axes, and the depth axis pointing
+/// towards the viewer (nearer points have a larger coordinate along it).
+struct OrthographicView {
+  Eigen::Vector3d x, y, toward;
+  const char* name;
+};
+
+/// The panels of drawCompletionViews(): front (along the camera's horizontal view direction,
+/// `X_RC` the camera in R), side (turned 90 deg about the vertical `up_R`) and top.
+std::array<OrthographicView, 3> orthographicViews(const Eigen::Isometry3d& X_RC,
+                                                  const Eigen::Vector3d& up_R);
 
 /// Three orthographic panels (BGR, `panel_px` square each) of the completed shape coloured by
 /// category: seen along the camera's horizontal view direction (front), from the side (turned
