@@ -260,6 +260,39 @@ TEST(GraspPlanner, CubeWiderThanTheApertureHasNoGrasp) {
   EXPECT_EQ(plan.num_colliding, 0);
 }
 
+// 4c. A standing square prism (5 x 5 x 12 cm) closed across its diagonal: each pad meets a
+// vertical edge, where the two faces' normals (+-45 deg to y_G) average to y_G exactly while no
+// point of either face is inside the 26.6 deg cone. Without the per-point share the planner takes
+// such edge grasps (a YCB cracker box turned in the jaws and dropped this way); with it every
+// grasp closes across a pair of faces.
+TEST(GraspPlanner, PadsOnEdgesAreNotAntipodal) {
+  const double yaw = 0.3;
+  GraspInput in;
+  addBox(in.object_W, {0.55, 0.0, kTableZ + 0.06}, yaw, {0.05, 0.05, 0.12}, 0.003);
+  in.support_W = table();
+  const Eigen::Vector3d face1(std::cos(yaw), std::sin(yaw), 0.0), face2(-face1.y(), face1.x(), 0);
+  const double cos_cone = std::cos(std::atan(GraspPlannerConfig{}.friction_coefficient));
+  const auto onEdges = [&](const GraspCandidate& c) {
+    const Eigen::Vector3d y = c.X_WG.linear().col(1);
+    return std::max(std::abs(y.dot(face1)), std::abs(y.dot(face2))) < cos_cone;
+  };
+  GraspPlannerConfig all;  // every accepted candidate, not the best 20
+  all.max_candidates = 100000;
+  all.duplicate_distance_m = 0.0;
+  const GraspPlan plan = planGrasps(in, GripperModel{}, all);
+  ASSERT_EQ(plan.status, GraspPlanStatus::kPlanned) << plan.message;
+  for (const GraspCandidate& c : plan.candidates)
+    EXPECT_FALSE(onEdges(c)) << "y_G = " << c.X_WG.linear().col(1).transpose();
+  GraspPlannerConfig mean_normal_only = all;
+  mean_normal_only.min_patch_share_in_cone = 0.0;
+  const GraspPlan lenient = planGrasps(in, GripperModel{}, mean_normal_only);
+  ASSERT_EQ(lenient.status, GraspPlanStatus::kPlanned) << lenient.message;
+  int edge_grasps = 0;
+  for (const GraspCandidate& c : lenient.candidates) edge_grasps += onEdges(c);
+  EXPECT_GT(edge_grasps, 0) << lenient.message;
+  EXPECT_GT(plan.num_not_antipodal, lenient.num_not_antipodal);
+}
+
 // 5. The collision model against points just inside and just outside its parts.
 TEST(GraspPlanner, GripperCollisionModelMatchesItsBoxes) {
   const GripperModel g;

@@ -313,6 +313,8 @@ std::string GraspPlannerConfig::validate() const {
   check(clearance_m > object_margin_m + kMarginSlack_m, "clearance_m", clearance_m,
         "must exceed object_margin_m (the pads would touch the contacts at the open width)");
   check(min_slab_points >= 2, "min_slab_points", min_slab_points, "must be >= 2");
+  check(fin(min_patch_share_in_cone) && min_patch_share_in_cone >= 0 && min_patch_share_in_cone <= 1,
+        "min_patch_share_in_cone", min_patch_share_in_cone, "must be in [0, 1]");
   check(fin(weight_antipodal) && weight_antipodal >= 0, "weight_antipodal", weight_antipodal,
         "must be finite and >= 0");
   check(fin(weight_centring) && weight_centring >= 0, "weight_centring", weight_centring,
@@ -621,25 +623,39 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
         if (static_cast<int>(slab.size()) < config.min_slab_points) continue;
         ++plan.num_evaluated;
         // Contact patches: mean normal (facing its pad) and centroid.
+        // Each patch also counts its points whose own normal lies in the cone: at a box's edge
+        // the two faces' normals average to one that does, while no point of either face does.
         Eigen::Vector3d pt = Eigen::Vector3d::Zero(), pf = pt, nt = pt, nf = pt;
-        int ct = 0, cfn = 0;
+        int ct = 0, cfn = 0, nt_count = 0, nf_count = 0, nt_in = 0, nf_in = 0;
         for (const int id : slab) {
           const Eigen::Vector3f& q = obj_L[static_cast<std::size_t>(id)];
           const Eigen::Vector3f& n = obj_nL[static_cast<std::size_t>(id)];
           const bool has_n = n.squaredNorm() > 0.25f;
+          const bool in_cone = has_n && std::abs(n.y()) >= cos_cone * n.norm();
           if (q.y() <= ymin + band) {
             pt += q.cast<double>();
             ++ct;
-            if (has_n) nt += (n.y() > 0 ? -n : n).cast<double>();
+            if (has_n) {
+              nt += (n.y() > 0 ? -n : n).cast<double>();
+              ++nt_count;
+              nt_in += in_cone;
+            }
           }
           if (q.y() >= ymax - band) {
             pf += q.cast<double>();
             ++cfn;
-            if (has_n) nf += (n.y() < 0 ? -n : n).cast<double>();
+            if (has_n) {
+              nf += (n.y() < 0 ? -n : n).cast<double>();
+              ++nf_count;
+              nf_in += in_cone;
+            }
           }
         }
         pt /= ct;
         pf /= cfn;
+        const double share_in_cone =
+            std::min(nt_count > 0 ? static_cast<double>(nt_in) / nt_count : 0.0,
+                     nf_count > 0 ? static_cast<double>(nf_in) / nf_count : 0.0);
         const double contact_width = ymax - ymin;
         // 5. Antipodal: patch normals and the contact line within the friction cone of y.
         double min_cos = -1.0;
@@ -649,7 +665,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
           const Eigen::Vector3d d = (pf - pt).normalized();
           min_cos = std::min({-nt.y(), nf.y(), -d.dot(nt), d.dot(nf)});
         }
-        if (min_cos < cos_cone) {
+        if (min_cos < cos_cone || share_in_cone < config.min_patch_share_in_cone) {
           ++plan.num_not_antipodal;
           continue;
         }

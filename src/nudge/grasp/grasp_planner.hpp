@@ -31,7 +31,8 @@
 //    along y_G); the grasp centre is put at the middle of it. A "contact patch" is the slab's
 //    points within contact_band_m of either extreme; its mean normal and centroid are the contact.
 // 5. Rejections, in this order, each counted in GraspPlan: not antipodal (either patch normal, or
-//    the line between the contacts, outside the friction cone of half-angle atan(mu) about y_G) ->
+//    the line between the contacts, outside the friction cone of half-angle atan(mu) about y_G,
+//    or fewer than min_patch_share_in_cone of a patch's points with their own normal inside it) ->
 //    too wide (contact width > max_width - 2 clearance_m) -> unreachable (see reachability below)
 //    -> colliding. Antipodality is tested before the width so that an object too big for the hand
 //    is reported as such, not as "no antipodal pair" because of its corners.
@@ -139,6 +140,13 @@ struct GraspPlannerConfig {
   double contact_band_m = 0.003;
   /// A slab with fewer points gives no candidate (too little surface under the pads).
   int min_slab_points = 6;
+  /// Of each contact patch's points, at least this share must have their own normal inside the
+  /// friction cone. The patch's mean normal alone passes a pad on a box's edge met diagonally
+  /// (the two faces' normals at +-45 deg average to y_G) — a grasp that turns the box in the jaws
+  /// as they close and drops it on the lift (YCB heap 13: the cracker box, three times). 0.5: a
+  /// flat face, a cylinder or a sphere keep most of their patch inside the cone even with the
+  /// completion's normal noise; an edge keeps none.
+  double min_patch_share_in_cone = 0.5;
   /// Score weights (normalized by their sum; each >= 0, sum > 0). Antipodality matters most (a
   /// grasp outside the cone slips), centring next (a grasp far from the centre of mass twists the
   /// object in the jaws), clearance last (it only keeps the approach robust to the hand's error).
