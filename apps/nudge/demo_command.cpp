@@ -345,10 +345,12 @@ Run registerDemo(CLI::App& app) {
       return eval::runSimPipeline(
           scene, config, {},
           [&](const robot::PushRecord& r) {
-            char line[600];
-            std::snprintf(line, sizeof line, "push %d of %d (%s, %s, %.1f s): %s", r.index + 1,
-                          o->heap.pushes, r.target.c_str(), toString(r.execution.outcome), r.seconds,
-                          r.update.message.c_str());
+            char line[800];
+            std::snprintf(line, sizeof line, "push %d of %d%s (%s, %s, %.1f s): %s%s%s", r.index + 1,
+                          o->heap.pushes, r.index >= o->heap.pushes ? " + given back" : "",
+                          r.target.c_str(), toString(r.execution.outcome), r.seconds,
+                          r.update.message.c_str(), r.abandoned_id >= 0 ? "; abandoned " : "",
+                          r.abandoned_reason.c_str());
             progress("segment", line);
           },
           [&](const robot::StageReport& s, const robot::ObjectAttempt&, int attempt) {

@@ -65,10 +65,11 @@ for k in objects:
         check(re.search(r"\] %s: .*\(\d+\.\d s\)" % tag, err), "no progress line for " + tag)
 last = [st for st in s["stages"] if st["object"] == objects[-1]]
 names = [st["stage"] for st in last]
+# 2 pushes per object, and up to 3 more given back for an object abandoned as too wide.
 pushes = re.findall(r"\] segment: push (\d) of 2", err)
-check(1 <= len(pushes) <= 2 * len(objects), "push progress lines: %s" % pushes)
+check(1 <= len(pushes) <= 5 * len(objects), "push progress lines: %s" % pushes)
 e = s["evaluation"]
-check(0.0 <= e["f1"] <= 1.0 and 1 <= len(e["pushes"]) <= 2, "evaluation figures")
+check(0.0 <= e["f1"] <= 1.0 and 1 <= len(e["pushes"]) <= 5, "evaluation figures")
 check(e["attempts"] == len(objects), "evaluation attempts")
 check(s["lifted"] == (names == order and last[-1]["ok"]), "lifted disagrees with the stages")
 check(os.path.isfile(os.path.join(out, "segmentation", "segmentation.json")), "no episode")

@@ -418,6 +418,60 @@ TEST(InteractiveSegmenter, NothingMovedLeavesTheHypothesesAsTheyWere) {
   EXPECT_EQ(world->warningCount(), 0);
 }
 
+// ---- excluded objects (a pipeline's earlier attempt) --------------------------------------------
+
+// Two segmenters see the same push of one object; the second was told where that object was
+// (the points of its hypothesis before the push). Both track it to its new place; only the first
+// selects it, the second knows it for the excluded one and selects nothing (nothing else moved).
+TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
+  auto world = makeWorld(12);
+  InteractiveSegmenter plain(testConfig()), excluding(testConfig());
+  RgbdFrame first;
+  for (int i = 0; i < 5; ++i) {
+    RgbdFrame f = world->captureFrame();
+    plain.addBackground(f);
+    excluding.addBackground(f);
+    if (i == 0) first = std::move(f);
+  }
+  const OrganizedCloud before = makeOrganizedCloud(first, stride2());
+  const cv::Mat inst = world->renderInstances();
+  std::vector<ObjectHypothesis> initial;
+  for (const auto& o : world->objects()) {
+    const std::vector<int> idx = instancePoints(before, inst, o.instance);
+    if (!idx.empty()) initial.push_back(hypothesisOf(before.cloud.subset(idx), o.instance));
+  }
+  ASSERT_EQ(initial.size(), 3u);
+  const int moved = mostVisible(*world, before, inst);
+  const ObjectHypothesis* moved_h = nullptr;
+  for (const ObjectHypothesis& h : initial)
+    if (h.id == moved) moved_h = &h;
+  ASSERT_NE(moved_h, nullptr);
+  plain.setInitialHypotheses(initial);
+  excluding.setInitialHypotheses(initial);
+  excluding.setExcluded(moved_h->points.points_W, 0.02, 0.3);
+
+  const Eigen::Vector3d dir = freeDirection(*world, moved, 0.06);
+  ASSERT_GT(dir.norm(), 0.5) << "no free direction";
+  moveObject(*world, moved, dir, 0.06, 10.0);
+  const RgbdFrame after = world->captureFrame();
+  const PushUpdate u_plain = plain.update(after, dir);
+  const PushUpdate u_excl = excluding.update(after, dir);
+  ASSERT_NE(plain.selected(), nullptr) << describe(u_plain);
+  const int tracked_id = plain.selected()->id;
+  // The same analysis: the object moved and was verified in both.
+  const HypothesisUpdate* hu = updateOf(u_excl, tracked_id);
+  ASSERT_NE(hu, nullptr) << describe(u_excl);
+  EXPECT_EQ(hu->status, HypothesisUpdate::Status::kMoved) << describe(u_excl);
+  EXPECT_GT(pointsOn(plain.selected()->confirmed(), world->renderInstances(), moved), 0);
+  // Only the plain one selects it.
+  EXPECT_FALSE(plain.isExcluded(*plain.selected()));
+  EXPECT_EQ(u_excl.selected_id, -1) << describe(u_excl);
+  EXPECT_EQ(excluding.selected(), nullptr);
+  for (const TrackedHypothesis& t : excluding.hypotheses())
+    if (t.id == tracked_id) EXPECT_TRUE(excluding.isExcluded(t));
+  EXPECT_THROW(excluding.setExcluded({}, 0.0, 0.3), Error);
+}
+
 // ---- the object left the view -------------------------------------------------------------------
 
 TEST(InteractiveSegmenter, ObjectThatLeftTheViewIsDroppedWithAReason) {

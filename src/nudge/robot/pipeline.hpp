@@ -37,11 +37,15 @@ const char* toString(PipelineStage stage);  ///< "segment", "learn", "complete",
 /// Options of runPipeline().
 struct PipelineConfig {
   /// Segmentation (§3.2-3.4): 5 pushes, starting on an initial hypothesis of at most 9 cm
-  /// radius -- the 10-cm gripper holds objects up to ~8 cm across, and a start on a larger
-  /// hypothesis segments a box or pitcher it cannot grasp.
+  /// radius -- the 10-cm gripper holds objects up to ~8 cm across (10 cm less 1 cm clearance per
+  /// jaw), and a start on a larger hypothesis segments a box or pitcher it cannot grasp. An
+  /// object whose confirmed points are wider than 8.5 cm in every horizontal direction is
+  /// abandoned during the episode (EpisodeConfig::max_object_width_m) and another segmented: a
+  /// small hypothesis on a pitcher or a lying cereal box grows to the whole object.
   EpisodeConfig episode = [] {
     EpisodeConfig c;
     c.initial_max_object_radius_m = 0.09;
+    c.max_object_width_m = 0.085;
     return c;
   }();
   SymmetryCompletionConfig completion;    ///< ch. 4

@@ -12,13 +12,14 @@
 namespace nudge::robot {
 namespace {
 
-/// The candidates to push, best first: the selected tracked hypothesis (the object being
-/// segmented), then the other tracked ones by confirmed points (§3.4.2), then those without confirmed points (new from changed
+/// The candidates to push, best first (never an excluded one): the selected tracked hypothesis
+/// (the object being segmented), then the other tracked ones by confirmed points (§3.4.2), then those without confirmed points (new from changed
 /// regions) as the push planner would rank initial hypotheses.
 std::vector<ObjectHypothesis> pushCandidates(const InteractiveSegmenter& segmenter,
                                              std::vector<std::string>* labels) {
   std::vector<const TrackedHypothesis*> tracks;
-  for (const TrackedHypothesis& t : segmenter.hypotheses()) tracks.push_back(&t);
+  for (const TrackedHypothesis& t : segmenter.hypotheses())
+    if (!segmenter.isExcluded(t)) tracks.push_back(&t);
   const TrackedHypothesis* selected = segmenter.selected();
   std::stable_sort(tracks.begin(), tracks.end(), [&](const auto* a, const auto* b) {
     if ((a == selected) != (b == selected)) return a == selected;
@@ -112,6 +113,10 @@ std::string EpisodeConfig::validate() const {
     e << "excluded_radius_m = " << excluded_radius_m << " must be in (0, 0.2]";
   else if (!(excluded_share > 0.0 && excluded_share <= 1.0))
     e << "excluded_share = " << excluded_share << " must be in (0, 1]";
+  else if (!(max_object_width_m >= 0.0))
+    e << "max_object_width_m = " << max_object_width_m << " must be >= 0";
+  else if (max_abandoned_pushes < 0)
+    e << "max_abandoned_pushes = " << max_abandoned_pushes << " must be >= 0";
   else if (const std::string s3 = executor.validate(); !s3.empty())
     e << "executor." << s3;
   return e.str();
@@ -119,18 +124,13 @@ std::string EpisodeConfig::validate() const {
 
 namespace {
 
-/// The initial hypotheses not lying on EpisodeConfig::excluded_W.
+/// The initial hypotheses not lying on the excluded objects (EpisodeConfig::excluded_W and those
+/// abandoned since).
 std::vector<ObjectHypothesis> withoutExcluded(const std::vector<ObjectHypothesis>& hypotheses,
-                                              const EpisodeConfig& config) {
-  if (config.excluded_W.empty()) return hypotheses;
-  const KdTree3f excluded(config.excluded_W);
-  const float r2 = static_cast<float>(config.excluded_radius_m * config.excluded_radius_m);
+                                              const InteractiveSegmenter& segmenter) {
   std::vector<ObjectHypothesis> kept;
-  for (const ObjectHypothesis& h : hypotheses) {
-    int near = 0;
-    for (const Eigen::Vector3f& p : h.points.points_W) near += excluded.nearest(p).sq_dist <= r2;
-    if (near < config.excluded_share * static_cast<double>(h.points.size())) kept.push_back(h);
-  }
+  for (const ObjectHypothesis& h : hypotheses)
+    if (!segmenter.isExcluded(h.points.points_W)) kept.push_back(h);
   return kept;
 }
 
@@ -141,7 +141,9 @@ std::vector<ObjectHypothesis> withoutExcluded(const std::vector<ObjectHypothesis
 class EpisodeAnalysis {
  public:
   explicit EpisodeAnalysis(const EpisodeConfig& config)
-      : config_(config), segmenter_(config.segmenter) {}
+      : config_(config), segmenter_(config.segmenter) {
+    segmenter_.setExcluded(config.excluded_W, config.excluded_radius_m, config.excluded_share);
+  }
 
   /// §3.1 on the episode's first frame (taken with the hand out of view).
   void begin(const RgbdFrame& frame) {
@@ -195,7 +197,27 @@ class EpisodeAnalysis {
         fresh_ = true;
       }
     }
+    abandonIfTooWide(rec);
     rec.hypotheses = segmenter_.hypotheses();
+  }
+
+  /// EpisodeConfig::max_object_width_m: abandons the selected hypothesis if its confirmed
+  /// points are too wide already, and selects the next.
+  void abandonIfTooWide(PushRecord& rec) {
+    if (config_.max_object_width_m <= 0.0) return;
+    const TrackedHypothesis* selected = segmenter_.selected();
+    if (selected == nullptr) return;
+    const double width = narrowestHorizontalWidth(selected->confirmed().points_W);
+    if (width <= config_.max_object_width_m) return;
+    std::ostringstream why;
+    why.precision(3);
+    why << "hypothesis " << selected->id << " is " << 100.0 * width
+        << " cm wide at its narrowest, more than " << 100.0 * config_.max_object_width_m << " cm";
+    rec.abandoned_id = selected->id;
+    rec.abandoned_reason = why.str();
+    segmenter_.exclude(selected->id);
+    const TrackedHypothesis* next = segmenter_.selected();
+    rec.selected_id = next != nullptr ? next->id : -1;
   }
 
   /// The tracked hypotheses are initial ones (nothing pushed since they were made).
@@ -243,6 +265,22 @@ double secondsSince(std::chrono::steady_clock::time_point t0) {
 
 }  // namespace
 
+double narrowestHorizontalWidth(const std::vector<Eigen::Vector3f>& points) {
+  if (points.size() < 10) return 0.0;
+  std::vector<float> s(points.size());
+  double narrowest = std::numeric_limits<double>::infinity();
+  const std::size_t lo = points.size() / 50, hi = points.size() - 1 - points.size() / 50;
+  for (int k = 0; k < 36; ++k) {
+    const float c = static_cast<float>(std::cos(k * M_PI / 36)), n = static_cast<float>(std::sin(k * M_PI / 36));
+    for (std::size_t i = 0; i < points.size(); ++i) s[i] = c * points[i].x() + n * points[i].y();
+    std::nth_element(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(lo), s.end());
+    const float a = s[lo];
+    std::nth_element(s.begin(), s.begin() + static_cast<std::ptrdiff_t>(hi), s.end());
+    narrowest = std::min(narrowest, static_cast<double>(s[hi] - a));
+  }
+  return narrowest;
+}
+
 EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const EpisodeConfig& config,
                                      const PushObserver& observer) {
   if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL("EpisodeConfig: ", e);
@@ -259,7 +297,9 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
   int failed_id = -1;
   std::vector<Eigen::Vector3d> failed_directions;
   bool restarted_before = false;  // new hypotheses were made since the last push
-  for (int push = 0; push < config.num_pushes; ++push) {
+  // Pushes spent on objects abandoned as too wide are given back, up to max_abandoned_pushes.
+  int given_back = 0, since_abandoned = 0;
+  for (int push = 0; push < config.num_pushes + given_back; ++push) {
     const auto t0 = std::chrono::steady_clock::now();
     PushRecord rec;
     rec.index = push;
@@ -274,7 +314,7 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
       if (config.initial_max_object_radius_m > 0.0)
         initial_planner.max_object_radius_m =
             std::min(initial_planner.max_object_radius_m, config.initial_max_object_radius_m);
-      const std::vector<ObjectHypothesis> allowed = withoutExcluded(initial, config);
+      const std::vector<ObjectHypothesis> allowed = withoutExcluded(initial, analysis.segmenter());
       const int i = choosePushHypothesis(allowed, initial_planner);
       if (i >= 0) {
         candidates.push_back(allowed[static_cast<std::size_t>(i)]);
@@ -326,6 +366,11 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
       if (pushed != failed_id) failed_directions.clear();
       failed_id = pushed;
       if (!moved) failed_directions.push_back(rec.plan.direction_W);
+    }
+    ++since_abandoned;
+    if (rec.abandoned_id >= 0) {
+      given_back += std::min(since_abandoned, config.max_abandoned_pushes - given_back);
+      since_abandoned = 0;
     }
     rec.seconds = secondsSince(t0);
     pushes.push_back(std::move(rec));

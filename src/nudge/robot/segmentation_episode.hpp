@@ -50,12 +50,22 @@ struct EpisodeConfig {
   /// planner's limit. A pipeline that grasps what it segments sets this to what its gripper
   /// can hold (robot/pipeline.hpp), so that it does not start on a box wider than the hand.
   double initial_max_object_radius_m = 0.0;
-  /// Points of objects not to start on (W): an initial hypothesis with at least excluded_share of
-  /// its points within excluded_radius_m of them is not chosen. A pipeline that failed to grasp
-  /// one object passes its points so that the next episode segments another.
+  /// Points of objects not to start on or segment (W): an initial hypothesis with at least
+  /// excluded_share of its points within excluded_radius_m of them is not chosen, and a tracked
+  /// hypothesis whose points were there when first seen is neither pushed nor selected
+  /// (InteractiveSegmenter::setExcluded) — a push of its neighbour may move it too. A pipeline
+  /// that failed to grasp one object passes its points so that the next episode segments another.
   std::vector<Eigen::Vector3f> excluded_W;
   double excluded_radius_m = 0.02;
   double excluded_share = 0.3;
+  /// Object width the robot can use (0 = any): when the selected hypothesis's confirmed points
+  /// are already wider than this in every horizontal direction (narrowestHorizontalWidth), the
+  /// object is abandoned — excluded like excluded_W — and the episode segments another one. The
+  /// confirmed points only grow with the pushes, so a partial view that is too wide stays so. A
+  /// pipeline that grasps sets this to what its gripper can close around.
+  double max_object_width_m = 0.0;
+  /// Pushes spent on abandoned objects that do not count towards num_pushes, at most.
+  int max_abandoned_pushes = 3;
   HypothesisConfig hypotheses;
   SegmenterConfig segmenter;
   /// Push planning (§3.2.1) with a longer push than the planner's free-standing default: in a
@@ -112,6 +122,10 @@ struct PushRecord {
   std::vector<TrackedHypothesis> hypotheses;
   int selected_id = -1;  ///< the segmentation: the hypothesis with the most confirmed points
   bool restarted = false;  ///< the push moved nothing or lost the object: new hypotheses made
+  /// After this push the selected object was abandoned (EpisodeConfig::max_object_width_m): its
+  /// id (-1 = none) and why; selected_id is then the next best or -1.
+  int abandoned_id = -1;
+  std::string abandoned_reason;
   double seconds = 0.0;    ///< wall time of the push and its analysis
 };
 
@@ -126,6 +140,11 @@ struct EpisodeResult {
   bool segmented = false;           ///< some hypothesis was confirmed by the last push
   std::string message;              ///< one-line summary or why the episode ended early
 };
+
+/// The narrowest horizontal extent of `points` [m]: the least, over directions 5 deg apart in
+/// the x-y plane, of the spread between their 2nd and 98th percentiles (a stray point does not
+/// widen it). 0 for fewer than 10 points.
+double narrowestHorizontalWidth(const std::vector<Eigen::Vector3f>& points);
 
 /// Called after each push's analysis (progress output, ground-truth capture in evaluations).
 using PushObserver = std::function<void(const PushRecord&)>;

@@ -237,12 +237,59 @@ void InteractiveSegmenter::addBackground(const RgbdFrame& frame) {
   detector_.addBackground(frame);
 }
 
+void InteractiveSegmenter::setExcluded(const std::vector<Eigen::Vector3f>& points_W,
+                                       double radius_m, double share) {
+  NUDGE_CHECK(radius_m > 0.0 && share > 0.0 && share <= 1.0,
+              "setExcluded: radius must be > 0 and share in (0, 1]");
+  excluded_points_W_ = points_W;
+  excluded_ = points_W.empty() ? nullptr : std::make_shared<const KdTree3f>(points_W);
+  excluded_radius_m_ = radius_m;
+  excluded_share_ = share;
+}
+
+void InteractiveSegmenter::exclude(int id) {
+  NUDGE_CHECK(excluded_radius_m_ > 0.0, "exclude: call setExcluded() first");
+  for (const TrackedHypothesis& t : tracks_) {
+    if (t.id != id) continue;
+    const Eigen::Isometry3f X_first_now = t.X_now_first.inverse().cast<float>();
+    for (const Eigen::Vector3f& p : t.points.points_W) {
+      excluded_points_W_.push_back(p);
+      excluded_points_W_.push_back(X_first_now * p);
+    }
+    excluded_ = std::make_shared<const KdTree3f>(excluded_points_W_);
+  }
+  if (focus_id_ == id) focus_id_ = -1;
+}
+
+namespace {
+
+bool onExcluded(const KdTree3f* excluded, double radius_m, double share,
+                const std::vector<Eigen::Vector3f>& points_W, const Eigen::Isometry3f& X) {
+  if (excluded == nullptr || points_W.empty()) return false;
+  const float r2 = static_cast<float>(radius_m * radius_m);
+  int near = 0;
+  for (const Eigen::Vector3f& p : points_W) near += excluded->nearest(X * p).sq_dist <= r2 ? 1 : 0;
+  return near >= share * static_cast<double>(points_W.size());
+}
+
+}  // namespace
+
+bool InteractiveSegmenter::isExcluded(const TrackedHypothesis& t) const {
+  return onExcluded(excluded_.get(), excluded_radius_m_, excluded_share_, t.points.points_W,
+                    t.X_now_first.inverse().cast<float>());
+}
+
+bool InteractiveSegmenter::isExcluded(const std::vector<Eigen::Vector3f>& points_W) const {
+  return onExcluded(excluded_.get(), excluded_radius_m_, excluded_share_, points_W,
+                    Eigen::Isometry3f::Identity());
+}
+
 const TrackedHypothesis* InteractiveSegmenter::selected() const {
   const TrackedHypothesis* best = nullptr;
   for (const TrackedHypothesis& t : tracks_)
-    if (t.id == focus_id_ && t.num_confirmed > 0) return &t;
+    if (t.id == focus_id_ && t.num_confirmed > 0 && !isExcluded(t)) return &t;
   for (const TrackedHypothesis& t : tracks_) {
-    if (t.num_confirmed <= 0) continue;
+    if (t.num_confirmed <= 0 || isExcluded(t)) continue;
     if (best == nullptr || t.num_confirmed > best->num_confirmed) best = &t;
   }
   return best;

@@ -36,6 +36,7 @@
 
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -48,6 +49,8 @@
 #include "nudge/segmentation/verification.hpp"
 
 namespace nudge {
+
+class KdTree3f;
 
 /// Options of InteractiveSegmenter.
 struct SegmenterConfig {
@@ -219,10 +222,25 @@ class InteractiveSegmenter {
   /// forgotten. Throws nudge::Error with too few background frames or a frame of another size.
   PushUpdate update(const RgbdFrame& after, const Eigen::Vector3d& push_direction_W);
 
+  /// Objects not to segment (a pipeline's earlier attempts; empty = none): a tracked hypothesis
+  /// whose points, taken back to where it was first seen (X_now_first^-1), have at least `share`
+  /// of them within `radius_m` of `points_W` is never selected. Kept across
+  /// setInitialHypotheses().
+  void setExcluded(const std::vector<Eigen::Vector3f>& points_W, double radius_m, double share);
+  /// Excludes a tracked hypothesis from now on (e.g. an object found too wide to grasp): its
+  /// points where first seen and where it is now join the excluded points. No-op if `id` is not
+  /// tracked; needs setExcluded() to have set radius and share.
+  void exclude(int id);
+  /// Whether `t` lies on the excluded points (see setExcluded()).
+  bool isExcluded(const TrackedHypothesis& t) const;
+  /// Whether points seen now (e.g. an initial hypothesis's) lie on them.
+  bool isExcluded(const std::vector<Eigen::Vector3f>& points_W) const;
+
   const std::vector<TrackedHypothesis>& hypotheses() const { return tracks_; }
   /// The hypothesis being segmented: the one selected after the last update while it is still
   /// tracked (§3.4.2: "the robot only wants to segment and learn one object at a time"), else the
-  /// one with the most confirmed points (ties: the lower id); nullptr if none has any.
+  /// one with the most confirmed points (ties: the lower id); never an excluded one; nullptr if
+  /// none has any.
   const TrackedHypothesis* selected() const;
   /// A tracked hypothesis as an ObjectHypothesis for push planning: all its points, confirmed
   /// and candidates (the candidates cover the parts of the object the confirmed points do not
@@ -237,6 +255,9 @@ class InteractiveSegmenter {
   std::vector<TrackedHypothesis> tracks_;
   int next_id_ = 0;
   int focus_id_ = -1;  ///< the selected hypothesis after the last update, -1 = none yet
+  std::vector<Eigen::Vector3f> excluded_points_W_;
+  std::shared_ptr<const KdTree3f> excluded_;  ///< over excluded_points_W_; null = none
+  double excluded_radius_m_ = 0.0, excluded_share_ = 1.0;
   int num_updates_ = 0;
   Rng rng_;
   /// The first background frame's camera (pixels of the tracked points refer to it).

@@ -1,0 +1,62 @@
+// The episode's width test for abandoning objects the gripper cannot hold
+// (EpisodeConfig::max_object_width_m): narrowestHorizontalWidth against closed-form widths, and
+// the validation of the new options.
+
+#include "nudge/robot/segmentation_episode.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "nudge/core/rng.hpp"
+
+namespace nudge::robot {
+namespace {
+
+/// A filled a x b rectangle turned by yaw about z, at heights 0..h, on a 2 mm grid.
+std::vector<Eigen::Vector3f> box(double a, double b, double h, double yaw) {
+  std::vector<Eigen::Vector3f> p;
+  const Eigen::Matrix3f R =
+      Eigen::AngleAxisf(static_cast<float>(yaw), Eigen::Vector3f::UnitZ()).toRotationMatrix();
+  for (double x = -a / 2; x <= a / 2 + 1e-9; x += 0.002)
+    for (double y = -b / 2; y <= b / 2 + 1e-9; y += 0.002)
+      for (double z = 0; z <= h + 1e-9; z += 0.02)
+        p.push_back(R * Eigen::Vector3f(static_cast<float>(x), static_cast<float>(y),
+                                        static_cast<float>(z)) +
+                    Eigen::Vector3f(0.6f, -0.1f, 0.8f));
+  return p;
+}
+
+TEST(NarrowestHorizontalWidth, RectanglesAndDiscs) {
+  // The 2nd..98th percentile spread of a uniform side is 96 % of it.
+  EXPECT_NEAR(narrowestHorizontalWidth(box(0.16, 0.06, 0.2, 0.0)), 0.96 * 0.06, 0.003);
+  EXPECT_NEAR(narrowestHorizontalWidth(box(0.21, 0.16, 0.06, 0.7)), 0.96 * 0.16, 0.004);
+  // A square turned by 40 deg: its side, not its diagonal.
+  EXPECT_NEAR(narrowestHorizontalWidth(box(0.1, 0.1, 0.1, 40.0 * M_PI / 180.0)), 0.096, 0.004);
+  // A disc of radius r: its projection has the density sqrt(1 - t^2), whose 98th percentile is
+  // t = 0.8953 (solving 1/2 + (t sqrt(1 - t^2) + asin t) / pi = 0.98).
+  std::vector<Eigen::Vector3f> disc;
+  for (double x = -0.075; x <= 0.075; x += 0.002)
+    for (double y = -0.075; y <= 0.075; y += 0.002)
+      if (x * x + y * y <= 0.075 * 0.075)
+        disc.push_back({static_cast<float>(x), static_cast<float>(y), 0.8f});
+  EXPECT_NEAR(narrowestHorizontalWidth(disc), 0.15 * 0.8953, 0.003);
+  // Heights do not matter; a stray point 1 m away does not widen it.
+  std::vector<Eigen::Vector3f> stray = box(0.16, 0.06, 0.2, 0.3);
+  stray.push_back({1.6f, 0.9f, 0.8f});
+  EXPECT_NEAR(narrowestHorizontalWidth(stray), 0.96 * 0.06, 0.003);
+  EXPECT_EQ(narrowestHorizontalWidth({}), 0.0);
+}
+
+TEST(EpisodeConfig, AbandoningOptionsAreValidated) {
+  EpisodeConfig c;
+  EXPECT_EQ(c.validate(), "");
+  c.max_object_width_m = -0.01;
+  EXPECT_NE(c.validate().find("max_object_width_m"), std::string::npos);
+  c.max_object_width_m = 0.085;
+  c.max_abandoned_pushes = -1;
+  EXPECT_NE(c.validate().find("max_abandoned_pushes"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace nudge::robot
