@@ -234,6 +234,35 @@ TEST(CollisionDetector, WindowFractionRule) {
   EXPECT_TRUE(detectCollision(scene.input(flow)).vision_collision);
 }
 
+// fraction_region_factor: an object beside the hand that reaches past the window by more than
+// its side (a_i / n_i < 0.5 over the whole image) fires when n_i counts only the twice-window
+// region about the window's centre (a_i / n_region > 0.5); a motion as large but away from the
+// window still does not.
+TEST(CollisionDetector, FractionRegionFactor) {
+  const HandScene scene;
+  CollisionConfig region;
+  region.fraction_region_factor = 2.0;
+  cv::Mat flow = field(translation(2.0, 1.0), 0.2, 43);
+  const cv::Rect big(332, 230, 160, 60);  // the window spans x 320..397
+  movePatch(flow, big, {3.0, 0.0});
+  const CollisionResult whole = detectCollision(scene.input(flow));
+  EXPECT_FALSE(whole.vision_collision) << whole.message;
+  const CollisionResult local = detectCollision(scene.input(flow), region);
+  EXPECT_TRUE(local.vision_collision) << local.message;
+  if (local.vision_collision) {
+    const FlowMotion& m = local.motions[static_cast<size_t>(local.colliding_motion)];
+    EXPECT_LT(m.n_region, m.n);
+    EXPECT_GT(static_cast<double>(m.a) / m.n_region, 0.5);
+    EXPECT_LT(static_cast<double>(m.a) / m.n, 0.5);
+  }
+  flow = field(translation(2.0, 1.0), 0.2, 44);
+  movePatch(flow, cv::Rect(60, 60, 160, 60), {3.0, 0.0});
+  EXPECT_FALSE(detectCollision(scene.input(flow), region).vision_collision);
+  CollisionConfig bad;
+  bad.fraction_region_factor = 0.5;
+  EXPECT_THROW(detectCollision(scene.input(flow), bad), Error);
+}
+
 // Relative motion below the distinctness threshold (0.75 px) does not fire; sigma_r sets it
 // higher on noisy flow.
 TEST(CollisionDetector, SubThresholdMotionDoesNotFire) {
@@ -603,6 +632,311 @@ TEST(CollisionDetector, InvalidConfigThrows) {
   c = {};
   c.min_hand_vectors = 0;
   expectField(c, "min_hand_vectors");
+}
+
+// ---- Kinematic ego-motion: the head's camera poses and the depth image ---------------------
+
+CameraModel testCamera() {
+  CameraModel c;
+  c.width = kW;
+  c.height = kH;
+  c.fx = c.fy = kFx;
+  c.cx = 319.5;
+  c.cy = 239.5;
+  return c;
+}
+
+/// X_C1C0 of a head that pans by `pan_deg` (about the camera's y axis), tilts by `tilt_deg`
+/// (about x) and translates the camera by t_C [m].
+Eigen::Isometry3d headMotion(double pan_deg, double tilt_deg, const Eigen::Vector3d& t_C) {
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = (Eigen::AngleAxisd(pan_deg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitY()) *
+                Eigen::AngleAxisd(tilt_deg * std::numbers::pi / 180.0, Eigen::Vector3d::UnitX()))
+                   .toRotationMatrix();
+  X.translation() = t_C;
+  return X;
+}
+
+/// Closed form for a point on the fronto-parallel plane z = depth of C0: it maps by the plane
+/// homography H = K (R + t e3^T / depth) K^-1 (Hartley & Zisserman, eq. 13.2).
+Eigen::Vector2d planeHomographyFlow(const Eigen::Isometry3d& X_C1C0, double depth, double u,
+                                    double v) {
+  const Eigen::Matrix3d k = (Eigen::Matrix3d() << kFx, 0, 319.5, 0, kFx, 239.5, 0, 0, 1).finished();
+  const Eigen::Matrix3d h = k *
+                            (X_C1C0.linear() + X_C1C0.translation() *
+                                                   Eigen::RowVector3d(0.0, 0.0, 1.0 / depth)) *
+                            k.inverse();
+  const Eigen::Vector3d q = h * Eigen::Vector3d(u, v, 1.0);
+  return {q.x() / q.z() - u, q.y() / q.z() - v};
+}
+
+// The predicted flow of a static point: a camera translation over a plane gives fx t / Z, a pan
+// gives fx tan(pan) at the principal point whatever the depth, and a general head motion (pan,
+// tilt and a translation of a few mm) over planes at 0.45-1.2 m agrees with the plane
+// homography everywhere in the image to 1e-9 px.
+TEST(KinematicEgoMotion, PredictedFlowMatchesClosedForm) {
+  const CameraModel cam = testCamera();
+  const Eigen::Isometry3d shift = headMotion(0.0, 0.0, {0.004, -0.002, 0.0});
+  for (double z : {0.5, 0.8}) {
+    const auto f = predictedEgoFlow(cam, shift, 100.0, 400.0, z);
+    ASSERT_TRUE(f);
+    EXPECT_NEAR(f->x(), kFx * 0.004 / z, 1e-9);
+    EXPECT_NEAR(f->y(), -kFx * 0.002 / z, 1e-9);
+  }
+  const Eigen::Isometry3d pan = headMotion(1.5, 0.0, Eigen::Vector3d::Zero());
+  for (double z : {0.3, 3.0}) {
+    const auto f = predictedEgoFlow(cam, pan, 319.5, 239.5, z);
+    ASSERT_TRUE(f);
+    EXPECT_NEAR(f->x(), kFx * std::tan(1.5 * std::numbers::pi / 180.0), 1e-9);
+    EXPECT_NEAR(f->y(), 0.0, 1e-9);
+  }
+  const Eigen::Isometry3d head = headMotion(1.2, -0.7, {0.006, 0.003, -0.004});
+  for (double z : {0.45, 0.7, 1.2})
+    for (double u : {0.0, 200.0, 639.0})
+      for (double v : {0.0, 300.0, 479.0}) {
+        const auto f = predictedEgoFlow(cam, head, u, v, z);
+        ASSERT_TRUE(f);
+        const Eigen::Vector2d h = planeHomographyFlow(head, z, u, v);
+        EXPECT_NEAR(f->x(), h.x(), 1e-9) << u << "," << v << " at " << z;
+        EXPECT_NEAR(f->y(), h.y(), 1e-9) << u << "," << v << " at " << z;
+      }
+  EXPECT_FALSE(predictedEgoFlow(cam, head, 10.0, 10.0, 0.0));
+  EXPECT_FALSE(predictedEgoFlow(cam, head, 10.0, 10.0, std::nan("")));
+  EXPECT_FALSE(predictedEgoFlow(cam, headMotion(0, 0, {0, 0, -1.0}), 10.0, 10.0, 0.5));
+}
+
+/// A head-camera scene with depth: a wall at 1.2 m behind a table plane at 0.8 m, and a box at
+/// 0.5 m in the window in front of the hand (its near face holds the window's vectors). The
+/// flow is the exact image motion of each static point under the head motion, plus seeded
+/// noise; flowWithPush adds a push of the box.
+struct DepthScene {
+  HandScene hand;
+  cv::Rect box{332, 230, 60, 60};  // inside the window (x 320..397, y 222..298)
+  cv::Mat depth = cv::Mat(kH, kW, CV_32FC1, cv::Scalar(0.0));
+  DepthScene() {
+    depth(cv::Rect(0, 0, kW, 150)).setTo(1.2);
+    depth(cv::Rect(0, 150, kW, kH - 150)).setTo(0.8);
+    depth(box).setTo(0.5);
+    depth(cv::Rect(0, 440, 40, 40)).setTo(0.0);  // a hole: the median depth stands in
+  }
+  cv::Mat flow(const Eigen::Isometry3d& X_C1C0, double sigma, std::uint64_t seed) const {
+    Rng rng(seed);
+    cv::Mat f(kH, kW, CV_32FC2);
+    const CameraModel cam = testCamera();
+    for (int v = 0; v < kH; ++v)
+      for (int u = 0; u < kW; ++u) {
+        const float d = depth.at<float>(v, u);
+        const Eigen::Vector2d e = *predictedEgoFlow(cam, X_C1C0, u, v, d > 0.0f ? d : 0.8);
+        f.at<cv::Vec2f>(v, u) = cv::Vec2f(static_cast<float>(e.x() + sigma * rng.normal()),
+                                          static_cast<float>(e.y() + sigma * rng.normal()));
+      }
+    hand.paintHand(f);
+    return f;
+  }
+  CollisionInput input(const cv::Mat& f, const Eigen::Isometry3d& X_C1C0) const {
+    CollisionInput in = hand.input(f);
+    in.depth_m = depth;
+    in.camera = testCamera();
+    in.X_C1C0 = X_C1C0;
+    return in;
+  }
+};
+
+CollisionConfig kinematicConfig(EgoCorrection correction = EgoCorrection::kTranslation) {
+  CollisionConfig c;
+  c.ego_motion = EgoMotionModel::kKinematic;
+  c.kinematic_correction = correction;
+  c.ego_fit_region = EgoFitRegion::kOutsideWindow;
+  return c;
+}
+
+// Head motions with a translation of a few mm make the near box in the window move against
+// the table by fx t (1/0.5 - 1/0.8) ~ 2 px (parallax): the image-based quadratic model cannot
+// explain that and fires on the static box, the kinematic prediction explains it (sigma_r the
+// noise's, the correction ~0) and fires on the box only when it is pushed, by its push.
+TEST(KinematicEgoMotion, ExplainsParallaxAndFindsThePush) {
+  const DepthScene scene;
+  const Eigen::Isometry3d motions[] = {headMotion(0.8, -0.4, {0.006, 0.002, 0.0}),
+                                       headMotion(-0.5, 0.6, {-0.007, 0.0, 0.003}),
+                                       headMotion(0.0, 0.0, {0.0, -0.006, -0.002})};
+  CollisionConfig quadratic;
+  quadratic.ego_motion = EgoMotionModel::kQuadratic;
+  quadratic.ego_fit_region = EgoFitRegion::kAll;
+  std::uint64_t seed = 700;
+  int quadratic_fired = 0;
+  for (const Eigen::Isometry3d& X : motions) {
+    const cv::Mat still = scene.flow(X, 0.2, ++seed);
+    const CollisionInput in = scene.input(still, X);
+    const CollisionResult k = detectCollision(in, kinematicConfig());
+    ASSERT_EQ(k.vision_status, VisionStatus::kOk) << k.message;
+    EXPECT_EQ(k.ego_motion_used, EgoMotionModel::kKinematic);
+    EXPECT_FALSE(k.vision_collision) << k.message;
+    EXPECT_NEAR(k.residual_sigma_px, 0.2, 0.05) << k.message;
+    EXPECT_NEAR(k.ego_params[0], 0.0, 0.05);
+    EXPECT_NEAR(k.ego_params[3], 0.0, 0.05);
+    EXPECT_NEAR(k.ego_fallback_depth_m, 0.8, 1e-6);  // the table: most of the grid
+    // The hand's own relative flow is its painted (4, 0) px.
+    EXPECT_NEAR(k.hand_relative_flow_px.x(), 4.0, 0.1);
+    EXPECT_NEAR(k.hand_relative_flow_px.y(), 0.0, 0.1);
+    if (detectCollision(in, quadratic).vision_collision) ++quadratic_fired;
+
+    cv::Mat pushed = still.clone();
+    // 3.4 px: above 0.15 of the box's predicted flow (up to 14 px here).
+    movePatch(pushed, scene.box, {3.0, -1.5});
+    const CollisionResult p = detectCollision(scene.input(pushed, X), kinematicConfig());
+    EXPECT_TRUE(p.vision_collision) << p.message;
+    if (!p.vision_collision) continue;
+    const FlowMotion& m = p.motions[static_cast<size_t>(p.colliding_motion)];
+    EXPECT_NEAR(m.relative_flow_px.x(), 3.0, 0.25);
+    EXPECT_NEAR(m.relative_flow_px.y(), -1.5, 0.25);
+    // egoFlowAt() gives back what was subtracted: at the box the prediction at 0.5 m.
+    const Eigen::Vector2d at = egoFlowAt(scene.input(pushed, X), p, 360, 260);
+    const Eigen::Vector2d want = *predictedEgoFlow(testCamera(), X, 360, 260, 0.5);
+    EXPECT_NEAR(at.x(), want.x(), 0.05);
+    EXPECT_NEAR(at.y(), want.y(), 0.05);
+  }
+  EXPECT_EQ(quadratic_fired, 3) << "the parallax of the near box fires the image model";
+}
+
+// Failure (a) of nudge eval collision: the moved object holds most of the textured vectors.
+// Only the box (96x80 px, 90 of its vectors in the window, 30 beside it) and a strip of the wall
+// are textured, the hand masks a few box vectors, and the box is pushed by 2.5 px while the
+// camera pans or rests. The image fit to all vectors follows the box and the push is missed;
+// the kinematic prediction, corrected and measured outside the window, finds it.
+TEST(KinematicEgoMotion, FindsAnObjectThatHoldsMostVectors) {
+  DepthScene scene;
+  scene.box = cv::Rect(324, 222, 96, 80);
+  scene.depth(cv::Rect(0, 150, kW, kH - 150)).setTo(0.8);
+  scene.depth(scene.box).setTo(0.5);
+  cv::Mat valid = cv::Mat::zeros(kH, kW, CV_8UC1);
+  valid(scene.box).setTo(255);
+  valid(cv::Rect(0, 16, 560, 8)).setTo(255);  // a strip of the wall: 70 vectors
+  CollisionConfig quadratic;
+  quadratic.ego_motion = EgoMotionModel::kQuadratic;
+  quadratic.ego_fit_region = EgoFitRegion::kAll;
+  int kinematic_found = 0, quadratic_found = 0;
+  std::uint64_t seed = 800;
+  for (const Eigen::Isometry3d& X :
+       {headMotion(0.4, 0.2, {0.002, 0.0, 0.0}), headMotion(-0.3, 0.0, {0.0, 0.0, 0.0}),
+        headMotion(0.0, 0.0, {0.0, 0.0, 0.0})}) {
+    cv::Mat flow = scene.flow(X, 0.2, ++seed);
+    movePatch(flow, scene.box, {2.5, 0.0});
+    CollisionInput in = scene.input(flow, X);
+    in.valid_mask = valid;
+    const CollisionResult k = detectCollision(in, kinematicConfig());
+    ASSERT_EQ(k.vision_status, VisionStatus::kOk) << k.message;
+    EXPECT_GE(k.num_window_vectors, 64) << k.message;  // the box holds most vectors
+    EXPECT_LE(k.num_vectors - k.num_window_vectors, 100) << k.message;
+    EXPECT_EQ(k.num_fit_vectors, k.num_vectors - k.num_window_vectors);
+    // The noise's 0.2 px, raised by the 30 box vectors beside the window in the fit set (the
+    // median of a 30 % contaminated sample); the image fit's is no larger: it explains the box.
+    EXPECT_GT(k.residual_sigma_px, 0.15) << k.message;
+    EXPECT_LT(k.residual_sigma_px, 0.32) << k.message;
+    EXPECT_TRUE(k.vision_collision) << k.message;
+    if (k.vision_collision) ++kinematic_found;
+    const CollisionResult q = detectCollision(in, quadratic);
+    if (q.vision_collision) ++quadratic_found;
+  }
+  EXPECT_EQ(kinematic_found, 3);
+  EXPECT_EQ(quadratic_found, 0);
+}
+
+// What the encoders get wrong: the detector is given a pose whose pan is off by 0.1 deg
+// (fx tan 0.1 deg = 1.01 px of image shift at the centre, up to 1.3 px at the edges). The
+// translation correction recovers the mean shift over the fitted vectors and nothing fires;
+// without a correction the whole image is off by a pixel against the prediction and sigma_r
+// no longer is the flow's noise.
+TEST(KinematicEgoMotion, CorrectionAbsorbsAPoseError) {
+  const DepthScene scene;
+  const Eigen::Isometry3d truth = headMotion(0.9, -0.3, {0.005, 0.001, 0.0});
+  const Eigen::Isometry3d believed = headMotion(0.8, -0.3, {0.005, 0.001, 0.0});
+  const cv::Mat flow = scene.flow(truth, 0.2, 901);
+  const CollisionInput in = scene.input(flow, believed);
+  const CollisionResult t = detectCollision(in, kinematicConfig(EgoCorrection::kTranslation));
+  EXPECT_FALSE(t.vision_collision) << t.message;
+  // Least-squares shift: the mean difference of the two predictions over the vectors outside
+  // the window and the dilated hand mask (the fit set).
+  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
+  int count = 0;
+  cv::Mat ignore;
+  cv::dilate(scene.hand.mask, ignore, cv::getStructuringElement(cv::MORPH_ELLIPSE, {13, 13}));
+  for (int v = 4; v < kH; v += 8)
+    for (int u = 4; u < kW; u += 8) {
+      if (ignore.at<unsigned char>(v, u) || t.window.contains(cv::Point(u, v))) continue;
+      const float d = scene.depth.at<float>(v, u);
+      const double z = d > 0.0f ? d : t.ego_fallback_depth_m;
+      shift += *predictedEgoFlow(testCamera(), truth, u, v, z) -
+               *predictedEgoFlow(testCamera(), believed, u, v, z);
+      ++count;
+    }
+  shift /= count;
+  EXPECT_GT(shift.x(), 1.0);
+  EXPECT_NEAR(t.ego_params[0], shift.x(), 0.02);
+  EXPECT_NEAR(t.ego_params[3], shift.y(), 0.02);
+  EXPECT_NEAR(t.residual_sigma_px, 0.2, 0.05);
+  const CollisionResult a = detectCollision(in, kinematicConfig(EgoCorrection::kAffine));
+  EXPECT_FALSE(a.vision_collision) << a.message;
+  EXPECT_NEAR(a.residual_sigma_px, 0.2, 0.05);
+  const CollisionResult none = detectCollision(in, kinematicConfig(EgoCorrection::kNone));
+  for (double p : none.ego_params) EXPECT_EQ(p, 0.0);
+  EXPECT_GT(none.residual_sigma_px, 0.6) << none.message;
+}
+
+// The distinctness threshold grows with the predicted flow: under a fast head turn (2 deg per
+// frame, ~20 px of image motion) a 1.5 px discrepancy in the window (a shimmering shadow edge,
+// a late pose) is no collision, a 4 px push is; with the head at rest the same 1.5 px fires.
+TEST(KinematicEgoMotion, ThresholdGrowsWithPredictedFlow) {
+  const DepthScene scene;
+  const Eigen::Isometry3d fast = headMotion(2.0, 0.3, {0.004, 0.0, 0.0});
+  const Eigen::Isometry3d rest = Eigen::Isometry3d::Identity();
+  CollisionConfig fixed = kinematicConfig();
+  fixed.min_relative_motion_ego_fraction = 0.0;
+  std::uint64_t seed = 1000;
+  for (const Eigen::Vector2d& d : {Eigen::Vector2d(1.5, 0.0), Eigen::Vector2d(0.0, -1.5)}) {
+    cv::Mat flow = scene.flow(fast, 0.2, ++seed);
+    movePatch(flow, scene.box, d);
+    const CollisionResult r = detectCollision(scene.input(flow, fast), kinematicConfig());
+    ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+    EXPECT_FALSE(r.vision_collision) << r.message;
+    EXPECT_TRUE(detectCollision(scene.input(flow, fast), fixed).vision_collision);
+    // Predicted flow at the box: ~20 px, so the threshold there is ~3 px.
+    const Eigen::Vector2d e = *predictedEgoFlow(testCamera(), fast, 360, 260, 0.5);
+    EXPECT_GT(e.norm(), 18.0);
+    cv::Mat still = scene.flow(rest, 0.2, ++seed);
+    movePatch(still, scene.box, d);
+    EXPECT_TRUE(detectCollision(scene.input(still, rest), kinematicConfig()).vision_collision);
+    cv::Mat pushed = scene.flow(fast, 0.2, ++seed);
+    movePatch(pushed, scene.box, 4.0 / 1.5 * d);
+    const CollisionResult p = detectCollision(scene.input(pushed, fast), kinematicConfig());
+    EXPECT_TRUE(p.vision_collision) << p.message;
+  }
+}
+
+// Without the poses or the depth the kinematic model falls back to the quadratic fit (and says
+// so); a depth image of the wrong type or a camera of another size is an invalid input.
+TEST(KinematicEgoMotion, FallbackAndInvalidInputs) {
+  const DepthScene scene;
+  const Eigen::Isometry3d X = headMotion(0.5, 0.0, Eigen::Vector3d::Zero());
+  const cv::Mat flow = scene.flow(X, 0.2, 950);
+  CollisionInput no_pose = scene.input(flow, X);
+  no_pose.X_C1C0.reset();
+  CollisionResult r = detectCollision(no_pose, kinematicConfig());
+  EXPECT_EQ(r.vision_status, VisionStatus::kOk);
+  EXPECT_EQ(r.ego_motion_used, EgoMotionModel::kQuadratic);
+  EXPECT_NE(r.message.find("no camera poses"), std::string::npos) << r.message;
+  CollisionInput no_depth = scene.input(flow, X);
+  no_depth.depth_m = cv::Mat::zeros(kH, kW, CV_32FC1);
+  r = detectCollision(no_depth, kinematicConfig());
+  EXPECT_EQ(r.ego_motion_used, EgoMotionModel::kQuadratic);
+  EXPECT_NE(r.message.find("no valid depth"), std::string::npos) << r.message;
+  CollisionInput bad_depth = scene.input(flow, X);
+  bad_depth.depth_m = cv::Mat::zeros(kH, kW, CV_16UC1);
+  EXPECT_EQ(detectCollision(bad_depth, kinematicConfig()).vision_status,
+            VisionStatus::kInvalidInput);
+  CollisionInput bad_camera = scene.input(flow, X);
+  bad_camera.camera.width = 320;
+  EXPECT_EQ(detectCollision(bad_camera, kinematicConfig()).vision_status,
+            VisionStatus::kInvalidInput);
 }
 
 // ---- End to end: real optical flow of a rendered scene -------------------------------------

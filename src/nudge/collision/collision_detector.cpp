@@ -20,6 +20,7 @@ constexpr double kTukeyC = 4.685;
 /// Flow vectors sampled on the grid, structure of arrays.
 struct Samples {
   std::vector<double> u, v, fx, fy;  ///< position [px] and flow [px]
+  std::vector<double> ex, ey;        ///< kinematic ego-motion prediction [px] (0 otherwise)
   std::vector<char> in_window;
   int size() const { return static_cast<int>(u.size()); }
 };
@@ -32,57 +33,89 @@ double median(std::vector<double>& values) {
   return *mid;
 }
 
-/// Robust fit of the quadratic ego-motion model: least squares, then Tukey-biweight IRLS with
-/// the scale re-estimated from the median residual each round. Returns the parameters; `rx`,
-/// `ry` receive the residual flow and `sigma` its robust spread (floored).
-std::array<double, 8> fitQuadraticEgoMotion(const Samples& s, cv::Size size, int iterations,
-                                            double sigma_floor, std::vector<double>& rx,
-                                            std::vector<double>& ry, double& sigma) {
+/// Which of the 8 quadratic-field parameters a fit estimates (the others stay 0).
+std::vector<int> modelColumns(int num_params) {
+  switch (num_params) {
+    case 0: return {};
+    case 2: return {0, 3};              // translation
+    case 6: return {0, 1, 2, 3, 4, 5};  // affine
+    default: return {0, 1, 2, 3, 4, 5, 6, 7};
+  }
+}
+
+/// Robust fit of a flow field of the quadratic family (all 8 parameters, or the affine or
+/// translation subset, or none) to the flow minus the kinematic prediction (s.ex, s.ey; zero
+/// for the pure image model), using the vectors with fit[i] != 0: least squares (or, with
+/// `start_at_zero`, the zero field: the prediction is the prior), then Tukey-biweight IRLS with
+/// the scale re-estimated from the median residual of the fitted vectors each round. Returns
+/// the parameters; `rx`, `ry` receive the residual flow of every vector and `sigma` the robust
+/// spread of the fitted ones (floored).
+std::array<double, 8> fitEgoMotion(const Samples& s, const std::vector<char>& fit, cv::Size size,
+                                   int num_params, bool start_at_zero, int iterations,
+                                   double sigma_floor, std::vector<double>& rx,
+                                   std::vector<double>& ry, double& sigma) {
   const int n = s.size();
   const double cx = 0.5 * size.width, cy = 0.5 * size.height;
   const double scale = 0.5 * std::max(size.width, size.height);
+  const std::vector<int> cols = modelColumns(num_params);
+  const int p = static_cast<int>(cols.size());
   // Design matrix of the 2n equations: rows J1 = (1, x, y, 0, 0, 0, x^2, xy) for the x flow of
-  // each vector (first n rows), J2 = (0, 0, 0, 1, x, y, xy, y^2) for its y flow (last n rows).
-  Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * n, 8);
+  // each vector (first n rows), J2 = (0, 0, 0, 1, x, y, xy, y^2) for its y flow (last n rows),
+  // restricted to the model's columns.
+  Eigen::MatrixXd full = Eigen::MatrixXd::Zero(2 * n, 8);
   Eigen::VectorXd b(2 * n);
   for (int i = 0; i < n; ++i) {
     const double x = (s.u[i] - cx) / scale, y = (s.v[i] - cy) / scale;
-    a.row(i) << 1.0, x, y, 0.0, 0.0, 0.0, x * x, x * y;
-    a.row(n + i) << 0.0, 0.0, 0.0, 1.0, x, y, x * y, y * y;
-    b(i) = s.fx[i];
-    b(n + i) = s.fy[i];
+    full.row(i) << 1.0, x, y, 0.0, 0.0, 0.0, x * x, x * y;
+    full.row(n + i) << 0.0, 0.0, 0.0, 1.0, x, y, x * y, y * y;
+    b(i) = s.fx[i] - s.ex[i];
+    b(n + i) = s.fy[i] - s.ey[i];
   }
-  Eigen::VectorXd sqrt_w = Eigen::VectorXd::Ones(2 * n);  // per equation, both rows of a vector
-  Eigen::Matrix<double, 8, 1> params = Eigen::Matrix<double, 8, 1>::Zero();
+  Eigen::MatrixXd a(2 * n, p);
+  for (int k = 0; k < p; ++k) a.col(k) = full.col(cols[static_cast<size_t>(k)]);
+  // Per equation, both rows of a vector; vectors outside the fit set never weigh.
+  Eigen::VectorXd sqrt_w(2 * n);
+  for (int i = 0; i < n; ++i) sqrt_w(i) = sqrt_w(n + i) = fit[static_cast<size_t>(i)] ? 1.0 : 0.0;
+  Eigen::VectorXd params = Eigen::VectorXd::Zero(p);
   Eigen::VectorXd residual(2 * n);
   std::vector<double> e(n), scratch;
-  Eigen::MatrixXd weighted(2 * n, 8);
+  scratch.reserve(static_cast<size_t>(n));
+  Eigen::MatrixXd weighted(2 * n, p);
   for (int it = 0; it <= iterations; ++it) {
-    // Weighted normal equations (A^T W A) p = A^T W b, with a tiny ridge that keeps them solvable
-    // when the vectors cover a thin strip only.
-    weighted = sqrt_w.asDiagonal() * a;
-    Eigen::Matrix<double, 8, 8> h = weighted.transpose() * weighted;
-    const Eigen::Matrix<double, 8, 1> g = weighted.transpose() * sqrt_w.cwiseProduct(b);
-    h.diagonal().array() += 1e-9 * (h.trace() + 1.0);
-    const Eigen::LDLT<Eigen::Matrix<double, 8, 8>> ldlt(h);
-    const Eigen::Matrix<double, 8, 1> sol = ldlt.solve(g);
-    if (ldlt.info() == Eigen::Success && sol.allFinite()) {
-      params = sol;
-    } else {
-      // Degenerate: the weighted mean translation.
-      const double wx = sqrt_w.head(n).squaredNorm(), wy = sqrt_w.tail(n).squaredNorm();
-      params.setZero();
-      if (wx > 0.0) params(0) = sqrt_w.head(n).cwiseAbs2().dot(b.head(n)) / wx;
-      if (wy > 0.0) params(3) = sqrt_w.tail(n).cwiseAbs2().dot(b.tail(n)) / wy;
+    if (p > 0 && !(it == 0 && start_at_zero)) {
+      // Weighted normal equations (A^T W A) p = A^T W b, with a tiny ridge that keeps them
+      // solvable when the vectors cover a thin strip only.
+      weighted = sqrt_w.asDiagonal() * a;
+      Eigen::MatrixXd h = weighted.transpose() * weighted;
+      const Eigen::VectorXd g = weighted.transpose() * sqrt_w.cwiseProduct(b);
+      h.diagonal().array() += 1e-9 * (h.trace() + 1.0);
+      const Eigen::LDLT<Eigen::MatrixXd> ldlt(h);
+      const Eigen::VectorXd sol = ldlt.solve(g);
+      if (ldlt.info() == Eigen::Success && sol.allFinite()) {
+        params = sol;
+      } else {
+        // Degenerate: the weighted mean translation.
+        const double wx = sqrt_w.head(n).squaredNorm(), wy = sqrt_w.tail(n).squaredNorm();
+        params.setZero();
+        for (int k = 0; k < p; ++k) {
+          if (cols[static_cast<size_t>(k)] == 0 && wx > 0.0)
+            params(k) = sqrt_w.head(n).cwiseAbs2().dot(b.head(n)) / wx;
+          if (cols[static_cast<size_t>(k)] == 3 && wy > 0.0)
+            params(k) = sqrt_w.tail(n).cwiseAbs2().dot(b.tail(n)) / wy;
+        }
+      }
     }
     residual.noalias() = b - a * params;
-    for (int i = 0; i < n; ++i)
+    scratch.clear();
+    for (int i = 0; i < n; ++i) {
       e[i] = std::sqrt(residual(i) * residual(i) + residual(n + i) * residual(n + i));
-    scratch = e;
+      if (fit[static_cast<size_t>(i)]) scratch.push_back(e[i]);
+    }
     sigma = std::max(sigma_floor, median(scratch) / kRayleighMedian);
-    if (it == iterations) break;
+    if (it == iterations || p == 0) break;
     const double c = kTukeyC * sigma;
     for (int i = 0; i < n; ++i) {
+      if (!fit[static_cast<size_t>(i)]) continue;
       const double t = e[i] / c;
       const double w = t < 1.0 ? 1.0 - t * t : 0.0;  // sqrt of the biweight (1 - t^2)^2
       sqrt_w(i) = sqrt_w(n + i) = w;
@@ -91,7 +124,7 @@ std::array<double, 8> fitQuadraticEgoMotion(const Samples& s, cv::Size size, int
   rx.assign(residual.data(), residual.data() + n);
   ry.assign(residual.data() + n, residual.data() + 2 * n);
   std::array<double, 8> out{};
-  for (int k = 0; k < 8; ++k) out[static_cast<size_t>(k)] = params(k);
+  for (int k = 0; k < p; ++k) out[static_cast<size_t>(cols[static_cast<size_t>(k)])] = params(k);
   return out;
 }
 
@@ -166,8 +199,16 @@ std::string CollisionConfig::validate() const {
     bad("min_vectors", min_vectors, ">= 16 (twice the ego-model's 8 parameters)");
   if (!(static_flow_px >= 0.0 && std::isfinite(static_flow_px)))
     bad("static_flow_px", static_flow_px, "finite and >= 0");
-  if (ego_motion != EgoMotionModel::kQuadratic && ego_motion != EgoMotionModel::kDominantCluster)
-    bad("ego_motion", static_cast<int>(ego_motion), "kQuadratic or kDominantCluster");
+  if (ego_motion != EgoMotionModel::kQuadratic && ego_motion != EgoMotionModel::kDominantCluster &&
+      ego_motion != EgoMotionModel::kKinematic)
+    bad("ego_motion", static_cast<int>(ego_motion), "kQuadratic, kDominantCluster or kKinematic");
+  if (kinematic_correction != EgoCorrection::kNone &&
+      kinematic_correction != EgoCorrection::kTranslation &&
+      kinematic_correction != EgoCorrection::kAffine)
+    bad("kinematic_correction", static_cast<int>(kinematic_correction),
+        "kNone, kTranslation or kAffine");
+  if (ego_fit_region != EgoFitRegion::kAll && ego_fit_region != EgoFitRegion::kOutsideWindow)
+    bad("ego_fit_region", static_cast<int>(ego_fit_region), "kAll or kOutsideWindow");
   if (ego_irls_iterations < 0 || ego_irls_iterations > 100)
     bad("ego_irls_iterations", ego_irls_iterations, "in [0, 100]");
   if (!positive(flow_noise_floor_px))
@@ -180,8 +221,13 @@ std::string CollisionConfig::validate() const {
   if (!(min_window_fraction >= 0.0 && min_window_fraction < 1.0))
     bad("min_window_fraction", min_window_fraction, "in [0, 1)");
   if (min_cluster_vectors < 1) bad("min_cluster_vectors", min_cluster_vectors, ">= 1");
+  if (!(fraction_region_factor == 0.0 ||
+        (fraction_region_factor >= 1.0 && std::isfinite(fraction_region_factor))))
+    bad("fraction_region_factor", fraction_region_factor, "0 (whole image) or finite and >= 1");
   if (!(min_relative_motion_px >= 0.0 && std::isfinite(min_relative_motion_px)))
     bad("min_relative_motion_px", min_relative_motion_px, "finite and >= 0");
+  if (!(min_relative_motion_ego_fraction >= 0.0 && min_relative_motion_ego_fraction < 1.0))
+    bad("min_relative_motion_ego_fraction", min_relative_motion_ego_fraction, "in [0, 1)");
   if (!(min_relative_motion_sigma >= 0.0 && std::isfinite(min_relative_motion_sigma)))
     bad("min_relative_motion_sigma", min_relative_motion_sigma, "finite and >= 0");
   if (min_hand_vectors < 1) bad("min_hand_vectors", min_hand_vectors, ">= 1");
@@ -211,6 +257,30 @@ XMeansConfig flowXMeansConfig() {
   c.split_restarts = 0;
   c.lookahead_rounds = 0;
   return c;
+}
+
+std::optional<Eigen::Vector2d> predictedEgoFlow(const CameraModel& camera,
+                                                const Eigen::Isometry3d& X_C1C0, double u,
+                                                double v, double depth_m) {
+  if (!(std::isfinite(depth_m) && depth_m > 0.0)) return std::nullopt;
+  const std::optional<Eigen::Vector2d> q = camera.project(X_C1C0 * camera.backProject(u, v, depth_m));
+  if (!q) return std::nullopt;
+  return *q - Eigen::Vector2d(u, v);
+}
+
+Eigen::Vector2d egoFlowAt(const CollisionInput& in, const CollisionResult& r, int u, int v) {
+  const cv::Size size = in.flow.size();
+  Eigen::Vector2d e = egoFlow(r.ego_params, u, v, size);
+  if (r.ego_motion_used != EgoMotionModel::kKinematic) return e;
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (!in.X_C1C0 || in.depth_m.empty() || u < 0 || v < 0 || u >= in.depth_m.cols ||
+      v >= in.depth_m.rows)
+    return {nan, nan};
+  const double d = in.depth_m.at<float>(v, u);
+  const std::optional<Eigen::Vector2d> p = predictedEgoFlow(
+      in.camera, *in.X_C1C0, u, v, std::isfinite(d) && d > 0.0 ? d : r.ego_fallback_depth_m);
+  if (!p) return {nan, nan};
+  return e + *p;
 }
 
 double collisionWindowSidePx(double object_extent_m, double depth_m, double fx_px) {
@@ -251,6 +321,50 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     return finish(r, VisionStatus::kInvalidInput,
                   "valid mask is not CV_8UC1 of the flow's size " + std::to_string(size.width) +
                       "x" + std::to_string(size.height) + ft_note);
+  // The kinematic prediction's inputs: missing ones fall back to the image model, wrong ones
+  // are reported like the masks.
+  const bool want_kinematic = config.ego_motion == EgoMotionModel::kKinematic;
+  if (want_kinematic && !in.depth_m.empty() &&
+      (in.depth_m.type() != CV_32FC1 || in.depth_m.size() != size))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "depth is not CV_32FC1 of the flow's size " + std::to_string(size.width) + "x" +
+                      std::to_string(size.height) + ft_note);
+  if (want_kinematic && in.X_C1C0.has_value() &&
+      (in.camera.width != size.width || in.camera.height != size.height ||
+       !in.camera.validate().empty() || !in.X_C1C0->matrix().allFinite()))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "camera model or pose X_C1C0 invalid or not of the flow's size" + ft_note);
+  bool kinematic = want_kinematic && !in.depth_m.empty() && in.X_C1C0.has_value();
+  std::string ego_note;
+  if (want_kinematic && !kinematic)
+    ego_note = in.X_C1C0.has_value() ? ", no depth: quadratic ego-motion"
+                                     : ", no camera poses: quadratic ego-motion";
+  // A vector without a valid depth (depth edges, shadows of the projector) takes the median
+  // depth of the grid: at 60 cm and a head translation of a few mm per frame a depth error of
+  // 10 cm moves the prediction by well under a pixel, and the rotation part, most of a pan or
+  // tilt, does not depend on depth at all.
+  const int stride = config.grid_stride_px;
+  double fallback_depth = std::numeric_limits<double>::quiet_NaN();
+  if (kinematic) {
+    std::vector<double> depths;
+    for (int v = stride / 2; v < size.height; v += stride) {
+      const float* d = in.depth_m.ptr<float>(v);
+      for (int u = stride / 2; u < size.width; u += stride)
+        if (std::isfinite(d[u]) && d[u] > 0.0f) depths.push_back(d[u]);
+    }
+    if (depths.empty()) {
+      kinematic = false;
+      ego_note = ", no valid depth: quadratic ego-motion";
+    } else {
+      fallback_depth = median(depths);
+      r.ego_fallback_depth_m = fallback_depth;
+    }
+  }
+  r.ego_motion_used = kinematic ? EgoMotionModel::kKinematic
+                                : (config.ego_motion == EgoMotionModel::kDominantCluster
+                                       ? EgoMotionModel::kDominantCluster
+                                       : EgoMotionModel::kQuadratic);
+
   if (!(in.window_side_px > 0.0 && std::isfinite(in.window_side_px)))
     return finish(r, VisionStatus::kInvalidInput,
                   "window side " + std::to_string(in.window_side_px) + " px" + ft_note);
@@ -293,8 +407,20 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // Sample the flow on the grid over the whole image (n_i counts the whole image, §5.1.3).
   // The hand's own vectors (inside the undilated mask) are kept aside for its relative flow.
   Samples s, hand_s;
-  const int stride = config.grid_stride_px;
   double max_flow = 0.0;
+  auto predict = [&](int u, int v, Eigen::Vector2d& e) {
+    if (!kinematic) {
+      e.setZero();
+      return true;
+    }
+    const double d = in.depth_m.at<float>(v, u);
+    const double depth = std::isfinite(d) && d > 0.0 ? d : fallback_depth;
+    const std::optional<Eigen::Vector2d> f = predictedEgoFlow(in.camera, *in.X_C1C0, u, v, depth);
+    if (!f) return false;
+    e = *f;
+    return true;
+  };
+  Eigen::Vector2d ego_e;
   for (int v = stride / 2; v < size.height; v += stride) {
     const cv::Vec2f* f = in.flow.ptr<cv::Vec2f>(v);
     const unsigned char* ig = ignore.empty() ? nullptr : ignore.ptr<unsigned char>(v);
@@ -304,17 +430,22 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
       if (va != nullptr && va[u] == 0) continue;
       const double fx = f[u][0], fy = f[u][1];
       if (!std::isfinite(fx) || !std::isfinite(fy)) continue;
+      if (!predict(u, v, ego_e)) continue;  // a point that ends up behind the camera
       if (hm != nullptr && hm[u] != 0) {
         hand_s.u.push_back(u);
         hand_s.v.push_back(v);
         hand_s.fx.push_back(fx);
         hand_s.fy.push_back(fy);
+        hand_s.ex.push_back(ego_e.x());
+        hand_s.ey.push_back(ego_e.y());
       }
       if (ig != nullptr && ig[u] != 0) continue;
       s.u.push_back(u);
       s.v.push_back(v);
       s.fx.push_back(fx);
       s.fy.push_back(fy);
+      s.ex.push_back(ego_e.x());
+      s.ey.push_back(ego_e.y());
       const bool inside = r.window.contains(cv::Point(u, v));
       s.in_window.push_back(inside ? 1 : 0);
       r.num_window_vectors += inside ? 1 : 0;
@@ -343,9 +474,22 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   const int n = s.size();
   std::vector<double> rx, ry;
   double sigma = config.flow_noise_floor_px;
-  if (config.ego_motion == EgoMotionModel::kQuadratic) {
-    r.ego_params = fitQuadraticEgoMotion(s, size, config.ego_irls_iterations,
-                                         config.flow_noise_floor_px, rx, ry, sigma);
+  if (config.ego_motion != EgoMotionModel::kDominantCluster) {
+    // The fit set (EgoFitRegion): outside the window, where the hand pushes nothing, if enough.
+    std::vector<char> fit(static_cast<size_t>(n), 1);
+    if (config.ego_fit_region == EgoFitRegion::kOutsideWindow &&
+        r.num_vectors - r.num_window_vectors >= config.min_vectors) {
+      for (int i = 0; i < n; ++i) fit[static_cast<size_t>(i)] = s.in_window[i] ? 0 : 1;
+    }
+    r.num_fit_vectors = static_cast<int>(std::count(fit.begin(), fit.end(), 1));
+    // The kinematic prediction is the prior: its correction starts at zero, so that a moved
+    // object that holds most of the vectors does not pull the first least-squares fit.
+    const int num_params = !kinematic ? 8
+                           : config.kinematic_correction == EgoCorrection::kNone        ? 0
+                           : config.kinematic_correction == EgoCorrection::kTranslation ? 2
+                                                                                        : 6;
+    r.ego_params = fitEgoMotion(s, fit, size, num_params, kinematic, config.ego_irls_iterations,
+                                config.flow_noise_floor_px, rx, ry, sigma);
   } else {
     rx = s.fx;
     ry = s.fy;
@@ -361,12 +505,13 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
 
   // The hand's own relative flow (for the hand-coupled test of this and the next check).
   r.num_hand_vectors = hand_s.size();
-  if (config.ego_motion == EgoMotionModel::kQuadratic && hand_s.size() >= config.min_hand_vectors) {
+  if (config.ego_motion != EgoMotionModel::kDominantCluster &&
+      hand_s.size() >= config.min_hand_vectors) {
     std::vector<double> hx(hand_s.u.size()), hy(hand_s.u.size());
     for (int i = 0; i < hand_s.size(); ++i) {
       const Eigen::Vector2d e = egoFlow(r.ego_params, hand_s.u[i], hand_s.v[i], size);
-      hx[static_cast<size_t>(i)] = hand_s.fx[i] - e.x();
-      hy[static_cast<size_t>(i)] = hand_s.fy[i] - e.y();
+      hx[static_cast<size_t>(i)] = hand_s.fx[i] - hand_s.ex[i] - e.x();
+      hy[static_cast<size_t>(i)] = hand_s.fy[i] - hand_s.ey[i] - e.y();
     }
     r.hand_relative_flow_px = Eigen::Vector2d(median(hx), median(hy));
   }
@@ -393,6 +538,7 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     c.centroid_px += Eigen::Vector2d(s.u[i], s.v[i]);
     c.mean_flow_px += Eigen::Vector2d(s.fx[i], s.fy[i]);
     c.relative_flow_px += Eigen::Vector2d(rx[i], ry[i]);
+    c.mean_ego_flow_px += std::hypot(s.ex[i], s.ey[i]);
   }
   for (FlowCluster& c : r.clusters) {
     if (c.n == 0) continue;
@@ -400,6 +546,7 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     c.centroid_px /= c.n;
     c.mean_flow_px /= c.n;
     c.relative_flow_px /= c.n;
+    c.mean_ego_flow_px /= c.n;
   }
   r.dominant_cluster = static_cast<int>(
       std::max_element(r.clusters.begin(), r.clusters.end(),
@@ -413,7 +560,11 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // Distinct clusters, grouped into motions by single linkage of their relative flows.
   for (FlowCluster& c : r.clusters) {
     c.relative_flow_px -= ego_reference;
-    c.distinct = c.n > 0 && c.relative_flow_px.norm() >= r.motion_threshold_px;
+    // With the kinematic prediction the threshold also grows with the predicted flow
+    // (CollisionConfig::min_relative_motion_ego_fraction).
+    const double threshold =
+        std::max(r.motion_threshold_px, config.min_relative_motion_ego_fraction * c.mean_ego_flow_px);
+    c.distinct = c.n > 0 && c.relative_flow_px.norm() >= threshold;
   }
   std::vector<int> group(static_cast<size_t>(xm.k), -1);
   int num_groups = 0;
@@ -448,8 +599,20 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     m.centroid_px += c.n * c.centroid_px;
     m.relative_flow_px += c.n * c.relative_flow_px;
   }
+  // n_i of the a_i / n_i test: the whole image (§5.1.3), or the enlarged region about the
+  // window (CollisionConfig::fraction_region_factor).
+  if (config.fraction_region_factor > 0.0) {
+    const double rh = 0.5 * config.fraction_region_factor * in.window_side_px;
+    for (int i = 0; i < n; ++i) {
+      const int g = group[static_cast<size_t>(xm.labels[i])];
+      if (g >= 0 && std::abs(s.u[i] - centre.x()) <= rh && std::abs(s.v[i] - centre.y()) <= rh)
+        ++r.motions[static_cast<size_t>(g)].n_region;
+    }
+  } else {
+    for (FlowMotion& m : r.motions) m.n_region = m.n;
+  }
   for (FlowMotion& m : r.motions) {
-    m.window_fraction = static_cast<double>(m.a) / m.n;
+    m.window_fraction = static_cast<double>(m.a) / std::max(1, m.n_region);
     m.centroid_px /= m.n;
     m.relative_flow_px /= m.n;
   }
@@ -574,14 +737,25 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
                  : (r.ft_collision ? CollisionSource::kForceTorque : CollisionSource::kNone);
   std::ostringstream os;
   os << "vision ok: " << r.num_vectors << " vectors (" << r.num_window_vectors
-     << " in the window), k = " << r.k << ", sigma_r = " << r.residual_sigma_px << " px; ";
+     << " in the window), k = " << r.k << ", sigma_r = " << r.residual_sigma_px << " px"
+     << (r.ego_motion_used == EgoMotionModel::kKinematic ? " (kinematic ego-motion)" : "")
+     << ego_note << "; ";
   if (r.vision_collision) {
     const FlowMotion& c = r.motions[static_cast<size_t>(r.colliding_motion)];
     os << "motion " << r.colliding_motion << " (" << c.clusters.size() << " clusters) moves ("
        << c.relative_flow_px.x() << ", " << c.relative_flow_px.y()
-       << ") px against the ego-motion with " << c.a << "/" << c.n << " vectors in the window";
+       << ") px against the ego-motion with " << c.a << "/" << c.n_region << "/" << c.n
+       << " vectors in the window";
     if (r.colliding_jaw >= 0) os << ", nearest jaw " << r.colliding_jaw;
     os << "; ";
+  } else if (!r.motions.empty()) {
+    // The distinct motion with the most window vectors: why it did not fire.
+    const FlowMotion* best = &r.motions.front();
+    for (const FlowMotion& m : r.motions)
+      if (m.a > best->a) best = &m;
+    os << "no motion fired (" << r.motions.size() << " distinct; most in the window: " << best->a
+       << "/" << best->n_region << "/" << best->n << " vectors, " << best->relative_flow_px.norm() << " px"
+       << (best->hand_coupled ? ", hand-coupled" : "") << "); ";
   }
   os << "collision: " << toString(r.source) << ft_note;
   r.message = os.str();

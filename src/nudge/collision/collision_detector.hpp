@@ -11,7 +11,7 @@
 // The head cameras move during the approach, so the whole image flows (§5.1.3: "nonzero optical
 // flow throughout the whole image ... not equal throughout the image but depends on the distance
 // to the camera"). What nudge adds so that ego-motion does not fire:
-// - Ego-motion model (EgoMotionModel::kQuadratic, default): an 8-parameter quadratic flow field
+// - Image-only ego-motion model (EgoMotionModel::kQuadratic): an 8-parameter quadratic field
 //   u' = a0 + a1 x + a2 y + a6 x^2 + a7 x y,  v' = a3 + a4 x + a5 y + a6 x y + a7 y^2
 //   (the instantaneous flow of a camera rotating in any direction, or moving relative to a plane:
 //   Adiv 1985, Bergen et al. 1992), fitted robustly (least squares, then Tukey-biweight IRLS) to
@@ -31,6 +31,22 @@
 //   with the flow of the ego-motion, never fires — the case the thesis leaves to chance
 //   ("individual motion in the background ... can theoretically cause false collision
 //   detections").
+// - Ego-motion from the head's kinematics (EgoMotionModel::kKinematic, default): a robot knows
+//   where its head camera is in every frame (RgbdFrame::X_WC, from the joint encoders) and
+//   sees the depth, so the ego-motion flow of each vector is predicted, not fitted: the pixel
+//   p of the previous frame with depth d goes to project(X_C1C0 * backproject(p, d)), C0 and
+//   C1 the previous and current camera. That is exact for any head motion and any scene
+//   depth (the quadratic field is exact only for rotation or a planar scene: a head turning
+//   about its neck also translates the camera, and a near object then moves against the table
+//   by parallax), and it does not follow the moved object, whatever share of the textured
+//   vectors it holds. What the pose gets wrong (encoder calibration, a pose read a few ms off
+//   the exposure) is taken up by a robust image shift (EgoCorrection::kTranslation, fitted
+//   from zero by Tukey IRLS), and sigma_r and the correction are measured outside the window
+//   (EgoFitRegion::kOutsideWindow), where the hand pushes nothing. The distinctness threshold
+//   also grows with the predicted flow (min_relative_motion_ego_fraction). A frame without
+//   poses or depth falls back to kQuadratic (CollisionResult::ego_motion_used). Measured in
+//   nudge eval collision (robot/collision_monitor.hpp and the README): better detection on
+//   both seed sets (most at 5 and 10 mm and 45-70 deg), false positives unchanged.
 // - EgoMotionModel::kDominantCluster is the thesis's reading: no model; the largest cluster (the
 //   one "covering most of the image") is the ego-motion and distinctness is measured against its
 //   mean flow. Right for a static or translating camera; under rotation or zoom of the view the
@@ -67,6 +83,7 @@
 // complements): CollisionResult::source says which fired.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <array>
 #include <limits>
 #include <opencv2/core/mat.hpp>
@@ -75,6 +92,7 @@
 #include <vector>
 
 #include "nudge/collision/xmeans.hpp"
+#include "nudge/core/camera_model.hpp"
 
 namespace nudge::collision {
 
@@ -82,6 +100,27 @@ namespace nudge::collision {
 enum class EgoMotionModel {
   kQuadratic,        ///< robust 8-parameter quadratic flow field (rotation, zoom, planar scene)
   kDominantCluster,  ///< the thesis's reading: the mean flow of the largest cluster
+  /// Predicted per vector from the head's kinematics and the depth image (CollisionInput::
+  /// X_C1C0, depth_m, camera): the flow of a static point at that depth, plus a robust
+  /// low-order correction (CollisionConfig::kinematic_correction) of the prediction's error.
+  /// Falls back to kQuadratic on a frame without the poses or the depth.
+  kKinematic,
+};
+
+/// The image-based correction fitted (robustly) to the flow left over by the kinematic
+/// prediction: what the head's encoders, its calibration and the frame timing get wrong.
+enum class EgoCorrection {
+  kNone,         ///< the prediction alone
+  kTranslation,  ///< a constant image shift (a0, a3): a small pan/tilt error, a timing offset
+  kAffine,       ///< a0..a5: also a small roll and zoom error
+};
+
+/// Which flow vectors the ego-motion model (its fit and the residual spread sigma_r) is
+/// estimated from.
+enum class EgoFitRegion {
+  kAll,            ///< every usable vector
+  kOutsideWindow,  ///< the vectors outside the window in front of the hand, when there are at
+                   ///< least min_vectors of them (otherwise all)
 };
 
 /// X-means options for flow features: the generic defaults without D^2 restarts and lookahead
@@ -109,8 +148,20 @@ struct CollisionConfig {
   /// any flow method's noise on a real image, so only an exactly static (or black) input hits it.
   double static_flow_px = 0.05;
 
-  /// Ego-motion estimate (see the header comment).
-  EgoMotionModel ego_motion = EgoMotionModel::kQuadratic;
+  /// Ego-motion estimate (see the header comment). kKinematic: the head's poses and the depth,
+  /// with kQuadratic on frames that lack them.
+  EgoMotionModel ego_motion = EgoMotionModel::kKinematic;
+  /// With kKinematic: the correction fitted to the flow relative to the kinematic prediction.
+  /// kTranslation: in the simulator the poses are exact and the fitted shift stays below
+  /// ~0.05 px; on a robot it absorbs a pan/tilt offset of the encoders (0.1 deg = 1 px, test
+  /// CorrectionAbsorbsAPoseError) without the freedom to follow a moved object that a
+  /// quadratic field has.
+  EgoCorrection kinematic_correction = EgoCorrection::kTranslation;
+  /// Vectors the ego-motion model is fitted to and sigma_r measured on (kQuadratic and
+  /// kKinematic). kAll is the original fit: when a moved object holds most of the textured
+  /// vectors, the fit and sigma_r follow it (eval seeds 3, 4: sigma_r 0.8 / 1.8 / 4.2 px at
+  /// 2 / 5 / 10 mm). Outside the window, sigma_r of those trials stays at the 0.15 px floor.
+  EgoFitRegion ego_fit_region = EgoFitRegion::kOutsideWindow;
   /// Tukey-biweight reweighting rounds after the initial least-squares fit. 6: the weights settle
   /// within 3-4 rounds when the object covers less than ~30 % of the vectors.
   int ego_irls_iterations = 6;
@@ -142,6 +193,16 @@ struct CollisionConfig {
   /// A cluster is a collision when more than this fraction of its vectors lie in the window
   /// (§5.1.3: a_i / n_i > 0.5, "most of the pixels of the cluster occur inside that small area").
   double min_window_fraction = 0.5;
+  /// The n_i of the a_i / n_i test counts the motion's vectors in the whole image (0, §5.1.3) or
+  /// only inside a square of this many window sides about the window's centre (>= 1). The
+  /// window is sized for a 12 cm object (robot::CollisionMonitorConfig::object_extent_m); with
+  /// the kinematic ego-motion most misses left in nudge eval collision are a box or bowl
+  /// beside the hand that moves as a whole, distinct, but with 20-45 % of its vectors in the
+  /// window (seeds 3, 8, 15, 20). Measured with 2 (seed 1, 25 trials): 2/5/10 mm 0.88 ->
+  /// 0.92/0.96/0.92, but false positives 0.18 -> 0.24 (shadow and edge clusters that reach
+  /// beyond the window now pass); seeds 200-209: detection unchanged, false positives 0.05 ->
+  /// 0.10. So 0, the thesis's test, stays the default.
+  double fraction_region_factor = 0.0;
   /// ... and at least this many of its vectors lie in the window: 6 vectors at stride 8 are an
   /// area of ~20x20 px, a 2 cm object part at 60 cm; fewer are flow outliers, not an object.
   int min_cluster_vectors = 6;
@@ -153,6 +214,18 @@ struct CollisionConfig {
   /// means of up to ~1.5 sigma_r (2-means splits a Gaussian at +-0.8 sigma, its tails further);
   /// 3 keeps them out when the flow is noisier than min_relative_motion_px suggests.
   double min_relative_motion_sigma = 3.0;
+  /// ... and, with the kinematic ego-motion, at least this fraction of the cluster's mean
+  /// predicted flow: the prediction is only as good as the pose, and a pose read a few ms off
+  /// the exposure misses by that share of the head's image motion (5 ms at 30 frames/s: 0.15),
+  /// while the flow method's own error grows with the displacement it measures. In the
+  /// simulator the head's fast turns (1.5-2 deg, 15-20 px per frame) also make shadow-map
+  /// edges shimmer by 1-3.5 px: 9 of 13 false detections dumped from approaches (seeds 2-24)
+  /// were such frames. With a resting head (the displacements and pushes of nudge eval
+  /// collision) the prediction is 0 and this changes nothing. Measured (seed 1, 25 trials):
+  /// false positives 0.22 with 0, 0.18 with 0.15; seeds 200-209 0.05 with both. Not raised
+  /// further: some shimmer reaches 3.5 px at 20 px of head flow, and a push seen during a fast
+  /// head turn must still be found.
+  double min_relative_motion_ego_fraction = 0.15;
 
   /// Hand-coupled motion (header comment): the hand's own relative flow is the component-wise
   /// median over the flow vectors inside the (undilated) ignore mask; fewer than this many
@@ -240,6 +313,17 @@ struct CollisionInput {
   /// Magnitude of the tared wrist force [N]; nullopt when the robot has no F/T sensor.
   std::optional<double> wrist_force_n;
 
+  /// For EgoMotionModel::kKinematic: the depth of the flow's first (previous) frame [m],
+  /// CV_32FC1 of the flow's size, 0 or non-finite = invalid (those vectors take the median
+  /// depth of the frame); empty = none.
+  cv::Mat depth_m;
+  /// ... the intrinsics of both frames (width and height those of the flow) ...
+  CameraModel camera;
+  /// ... and the pose of the previous frame's camera C0 in the current one's C1, X_C1W * X_WC0
+  /// (maps points from C0 to C1), from the frames' camera poses (the head's kinematics, never
+  /// the simulator's truth); nullopt = unknown.
+  std::optional<Eigen::Isometry3d> X_C1C0;
+
   /// Places relative to hand_px [px] where the flow moved with the hand, one list per previous
   /// check of this camera stream (their CollisionResult::hand_coupled_offsets_px, e.g. of the
   /// last 8 checks, robot::CollisionMonitorConfig::coupled_memory_checks); empty = none.
@@ -277,7 +361,11 @@ struct FlowCluster {
   Eigen::Vector2d mean_flow_px = Eigen::Vector2d::Zero();  ///< mean flow [px]
   /// Mean flow relative to the ego-motion [px] (the model's prediction or the dominant cluster).
   Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();
-  bool distinct = false;  ///< |relative_flow_px| >= CollisionResult::motion_threshold_px
+  /// Mean length of the kinematic ego-motion prediction over its vectors [px] (0 otherwise).
+  double mean_ego_flow_px = 0;
+  /// |relative_flow_px| >= CollisionResult::motion_threshold_px and >=
+  /// CollisionConfig::min_relative_motion_ego_fraction * mean_ego_flow_px
+  bool distinct = false;
   int motion = -1;        ///< index into CollisionResult::motions; -1 if not distinct
 };
 
@@ -290,7 +378,10 @@ struct FlowMotion {
   std::vector<int> clusters;   ///< indices into CollisionResult::clusters
   int n = 0;                   ///< vectors in the whole image (n_i)
   int a = 0;                   ///< of them inside the window in front of the hand (a_i)
-  double window_fraction = 0;  ///< a_i / n_i
+  /// Of them inside the region the fraction test counts (CollisionConfig::
+  /// fraction_region_factor; n with the default whole image).
+  int n_region = 0;
+  double window_fraction = 0;  ///< a_i / n_region
   Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();       ///< mean image position
   Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();  ///< mean flow against ego-motion
   /// Fraction of its window vectors near places that moved with the hand in the previous checks.
@@ -318,7 +409,15 @@ struct CollisionResult {
   /// Ego-motion parameters a0..a7 of the quadratic model (header comment) in normalised image
   /// coordinates x = (u - W/2) / s, y = (v - H/2) / s, s = max(W, H) / 2, flow in px; all
   /// zero with kDominantCluster.
+  /// With kKinematic the parameters of the correction (the prediction not included).
   std::array<double, 8> ego_params{};
+  /// The ego-motion model used on this frame (kKinematic falls back to kQuadratic without poses
+  /// or depth).
+  EgoMotionModel ego_motion_used = EgoMotionModel::kQuadratic;
+  int num_fit_vectors = 0;  ///< vectors the ego-motion was fitted to (EgoFitRegion)
+  /// With kKinematic: the depth given to vectors without a valid one, the median valid depth
+  /// of the sampled grid [m]; NaN otherwise.
+  double ego_fallback_depth_m = std::numeric_limits<double>::quiet_NaN();
   double residual_sigma_px = 0.0;     ///< robust spread sigma_r of the flow about the ego-motion
   double motion_threshold_px = 0.0;   ///< relative motion a cluster needs to be distinct
   /// The hand's own flow relative to the ego-motion [px]: component-wise median over the
@@ -358,6 +457,21 @@ struct CollisionResult {
 /// outside the image, black or static frames are reported in vision_status and message (the F/T
 /// test still runs). Throws nudge::Error only for an invalid config.
 CollisionResult detectCollision(const CollisionInput& input, const CollisionConfig& config = {});
+
+/// The flow a static point at depth `depth_m` seen at pixel (u, v) of the previous frame makes
+/// when the camera moves by X_C1C0 (pose of the previous camera in the current one):
+/// project(X_C1C0 * backProject(u, v, depth)) - (u, v) [px]; nullopt when the point ends up
+/// behind the camera or the depth is not finite and > 0.
+std::optional<Eigen::Vector2d> predictedEgoFlow(const CameraModel& camera,
+                                                const Eigen::Isometry3d& X_C1C0, double u,
+                                                double v, double depth_m);
+
+/// The ego-motion flow detectCollision() subtracted at pixel (u, v) of `input` given its
+/// `result` (the quadratic field, or the kinematic prediction plus its correction; the
+/// dominant cluster's mean flow is not included): for drawing the relative flow. NaN where the
+/// kinematic prediction fails (a point behind the camera).
+Eigen::Vector2d egoFlowAt(const CollisionInput& input, const CollisionResult& result, int u,
+                          int v);
 
 /// Side of the window in front of the hand [px] for an object of largest extent
 /// `object_extent_m` at `depth_m` from a camera of focal length `fx_px` [px] (thesis §5.1.3,

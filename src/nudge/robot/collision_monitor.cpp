@@ -79,6 +79,9 @@ struct CollisionMonitor::Impl {
   col::OpticalFlow flow;
   cv::Mat prev_color;       ///< previous frame's colour (empty before the first frame)
   cv::Mat prev_hand_mask;   ///< its hand mask (empty if none)
+  cv::Mat prev_depth;       ///< its depth [m] (the kinematic ego-motion's depth of the flow)
+  Eigen::Isometry3d prev_X_WC = Eigen::Isometry3d::Identity();  ///< its camera pose
+  bool prev_pose_known = false;  ///< whether the frame carried its pose (RgbdFrame::pose_known)
   std::optional<Eigen::Vector3d> prev_believed_p_W;  ///< its believed grasp centre
   std::optional<Eigen::Vector3d> motion_dir_W;       ///< last motion direction (unit)
   /// Per previous check (oldest first): where the flow moved with the hand, relative to the
@@ -105,6 +108,8 @@ void CollisionMonitor::reset() {
   Impl& s = *impl_;
   s.prev_color.release();
   s.prev_hand_mask.release();
+  s.prev_depth.release();
+  s.prev_pose_known = false;
   s.prev_believed_p_W.reset();
   s.motion_dir_W.reset();
   s.coupled_marks.clear();
@@ -152,6 +157,12 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   // Stage 2: optical flow from the previous frame (second thread) while the hand is tracked.
   const bool restart = !s.prev_color.empty() && s.prev_color.size() != frame.color.size();
   const bool have_prev = !s.prev_color.empty() && !restart;
+  const Eigen::Isometry3d X_CW = frame.X_WC.inverse();
+  // The head's motion between the frames (proprioception) and the previous depth, for the
+  // kinematic ego-motion of the detector.
+  const bool kinematic_inputs = have_prev && s.prev_pose_known && frame.pose_known &&
+                                !s.prev_depth.empty() && s.prev_depth.size() == frame.color.size();
+  const Eigen::Isometry3d X_C1C0 = X_CW * s.prev_X_WC;
   std::future<std::pair<col::FlowResult, double>> flow_job;
   auto runFlow = [&s, prev = s.prev_color, next = frame.color]() {
     const auto t0 = Clock::now();
@@ -169,7 +180,6 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   const auto t_track = Clock::now();
   col::HandTrackResult track;
   cv::Mat hand_mask;
-  const Eigen::Isometry3d X_CW = frame.X_WC.inverse();
   if (c.track_hand) {
     if (restart) s.tracker.reset(proprio.X_WG, proprio.gripper_width_m);
     track = s.tracker.update(frame, proprio.X_WG, proprio.gripper_width_m);
@@ -197,8 +207,12 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
 
   // The previous frame for the next call.
   const cv::Mat prev_mask = s.prev_hand_mask;
+  const cv::Mat prev_depth = s.prev_depth;
   s.prev_color = frame.color.clone();
   s.prev_hand_mask = hand_mask;
+  s.prev_depth = frame.depth_m.clone();
+  s.prev_X_WC = frame.X_WC;
+  s.prev_pose_known = frame.pose_known;
   if (!s.motion_dir_W) r.motion_dir_W = r.X_WG.linear().col(2);
   else r.motion_dir_W = *s.motion_dir_W;
   if (restart) {
@@ -247,6 +261,14 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
     in.jaw_tips_px[j] = track.fingertip_in_image[j] ? track.fingertip_px[j] : Eigen::Vector2d(nan, nan);
   }
   in.wrist_force_n = r.wrist_force_n;
+  // The kinematic ego-motion (detector option): the head's motion between the two frames from
+  // their camera poses (proprioception of the head joints), and the previous frame's depth, at
+  // whose pixels the flow vectors sit.
+  if (kinematic_inputs) {
+    in.depth_m = prev_depth;
+    in.camera = frame.camera;
+    in.X_C1C0 = X_C1C0;
+  }
   in.hand_coupled_history.assign(s.coupled_marks.begin(), s.coupled_marks.end());
   in.hand_moving_checks = s.hand_moving_checks;
   r.detection = col::detectCollision(in, c.detector);

@@ -37,6 +37,20 @@
 //   vectors, so the ego-motion fit follows it and sigma_r grows with the displacement, 0.8 / 1.8
 //   / 4.2 px at 2 / 5 / 10 mm; seeds 8, 15: 20-26 window vectors, nothing distinct) are
 //   untouched by it.
+// - The detector's kinematic ego-motion (collision_detector.hpp, the default) gets what the
+//   robot knows of its head: the previous and the current frame's camera poses (RgbdFrame::
+//   X_WC, proprioception of the head joints; never the simulator's truth) as X_C1C0, the
+//   previous frame's depth (the flow vectors sit at its pixels) and the intrinsics. A frame
+//   without a pose (pose_known false) or depth leaves them out and the detector falls back to
+//   its image-only model. nudge eval collision --trials 25 --seed 1 (DIS), image-only
+//   quadratic fit to all vectors -> kinematic prediction: 2/5/10 mm 0.84/0.80/0.80 ->
+//   0.88/0.88/0.88, 0/45/70/90 deg 0.80/0.88/0.84/0.64 -> 0.84/0.92/0.92/0.68, false
+//   positives 0.18 -> 0.18; --trials 10 --seed 200: 0.80/0.80/0.70 -> 0.80/0.80/0.80,
+//   0.80/0.80/0.80/0.50 -> 0.80/0.90/0.90/0.50, 0.05 -> 0.05. Most of that gain comes from
+//   fitting outside the window, not from the kinematics: the quadratic fit outside the window
+//   measures 0.88/0.88/0.88, 0.84/0.92/0.88/0.68, 0.18 on seed 1 and 0.80/0.80/0.80,
+//   0.80/0.80/0.80/0.50, 0.05 on seed 200; the kinematics add 3 detections over both (at 45
+//   and 70 deg) and no false positive (see the README).
 // - Bad input never throws: a frame of another size than the previous one restarts the monitor
 //   (the frame becomes the new previous frame), an unreadable frame is skipped; both are
 //   reported in the status, and the F/T test still runs on every call.
