@@ -162,18 +162,16 @@ cv::Mat drawCollisionEvent(const GraspCollisionEvent& event) {
   }
   // The flow relative to the ego-motion, every 12 px, 4x.
   if (!in.flow.empty() && in.flow.type() == CV_32FC2 && in.flow.size() == img.size()) {
-    const double s = 0.5 * std::max(W, H);
-    const auto& a = d.ego_params;
     for (int v = 6; v < H; v += 12)
       for (int u = 6; u < W; u += 12) {
         if (!in.ignore_mask.empty() && in.ignore_mask.at<std::uint8_t>(v, u)) continue;
         if (!in.valid_mask.empty() && !in.valid_mask.at<std::uint8_t>(v, u)) continue;
         const cv::Vec2f f = in.flow.at<cv::Vec2f>(v, u);
         if (!std::isfinite(f[0]) || !std::isfinite(f[1])) continue;
-        const double x = (u - 0.5 * W) / s, y = (v - 0.5 * H) / s;
-        const double eu = a[0] + a[1] * x + a[2] * y + a[6] * x * x + a[7] * x * y;
-        const double ev = a[3] + a[4] * x + a[5] * y + a[6] * x * y + a[7] * y * y;
-        const double ru = f[0] - eu, rv = f[1] - ev;
+        // What the detector subtracted: the quadratic field or the kinematic prediction.
+        const Eigen::Vector2d ego = collision::egoFlowAt(in, d, u, v);
+        if (!ego.allFinite()) continue;
+        const double ru = f[0] - ego.x(), rv = f[1] - ego.y();
         if (std::hypot(ru, rv) < std::max(0.3, d.motion_threshold_px * 0.5)) continue;
         cv::line(img, {u, v}, {static_cast<int>(u + 4 * ru), static_cast<int>(v + 4 * rv)},
                  {255, 120, 255}, 1, cv::LINE_AA);
