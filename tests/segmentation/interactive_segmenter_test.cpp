@@ -155,6 +155,18 @@ ObjectHypothesis hypothesisOf(const PointCloud& points, int id = 0) {
   return h;
 }
 
+/// One hypothesis per visible object (its points by the instance image), id = its instance.
+std::vector<ObjectHypothesis> perObjectHypotheses(const sim::World& world,
+                                                  const OrganizedCloud& cloud,
+                                                  const cv::Mat& inst) {
+  std::vector<ObjectHypothesis> out;
+  for (const auto& o : world.objects()) {
+    const std::vector<int> idx = instancePoints(cloud, inst, o.instance);
+    if (!idx.empty()) out.push_back(hypothesisOf(cloud.cloud.subset(idx), o.instance));
+  }
+  return out;
+}
+
 /// The update of hypothesis `id` in `u`, nullptr if none.
 const HypothesisUpdate* updateOf(const PushUpdate& u, int id) {
   for (const HypothesisUpdate& h : u.updates)
@@ -367,11 +379,7 @@ TEST(InteractiveSegmenter, NothingMovedLeavesTheHypothesesAsTheyWere) {
   const RgbdFrame first = recordBackground(*world, segmenter);
   const OrganizedCloud before = makeOrganizedCloud(first, stride2());
   const cv::Mat inst = world->renderInstances();
-  std::vector<ObjectHypothesis> initial;
-  for (const auto& o : world->objects()) {
-    const std::vector<int> idx = instancePoints(before, inst, o.instance);
-    if (!idx.empty()) initial.push_back(hypothesisOf(before.cloud.subset(idx), o.instance));
-  }
+  const std::vector<ObjectHypothesis> initial = perObjectHypotheses(*world, before, inst);
   ASSERT_EQ(initial.size(), 3u);
   segmenter.setInitialHypotheses(initial);
 
@@ -435,11 +443,7 @@ TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
   }
   const OrganizedCloud before = makeOrganizedCloud(first, stride2());
   const cv::Mat inst = world->renderInstances();
-  std::vector<ObjectHypothesis> initial;
-  for (const auto& o : world->objects()) {
-    const std::vector<int> idx = instancePoints(before, inst, o.instance);
-    if (!idx.empty()) initial.push_back(hypothesisOf(before.cloud.subset(idx), o.instance));
-  }
+  const std::vector<ObjectHypothesis> initial = perObjectHypotheses(*world, before, inst);
   ASSERT_EQ(initial.size(), 3u);
   const int moved = mostVisible(*world, before, inst);
   const ObjectHypothesis* moved_h = nullptr;
