@@ -94,19 +94,21 @@ TEST(ObjectModelFromEpisode, OneViewPerPushWithTheSelectedHypothesis) {
 }
 
 TEST(PipelineConfig, ValidateNamesTheField) {
-  robot::PipelineConfig c;
-  EXPECT_EQ(c.validate(), "");
-  c.object_clearance_m = -0.1;
-  EXPECT_NE(c.validate().find("object_clearance_m"), std::string::npos);
-  c = {};
-  c.episode.num_pushes = 0;
-  EXPECT_NE(c.validate().find("episode."), std::string::npos);
-  c = {};
-  c.executor.max_corrections = -1;
-  EXPECT_NE(c.validate().find("executor."), std::string::npos);
-  c = {};
-  c.max_objects = 0;
-  EXPECT_NE(c.validate().find("max_objects"), std::string::npos);
+  const robot::PipelineConfig defaults;
+  EXPECT_EQ(defaults.validate(), "");
+  // One invalid field per config, each on a fresh object.
+  auto invalid = [](auto&& change) {
+    robot::PipelineConfig c;
+    change(c);
+    return c.validate();
+  };
+  EXPECT_NE(invalid([](auto& c) { c.object_clearance_m = -0.1; }).find("object_clearance_m"),
+            std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.episode.num_pushes = 0; }).find("episode."), std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.executor.max_corrections = -1; }).find("executor."),
+            std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.table.max_planes = 0; }).find("table."), std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.max_objects = 0; }).find("max_objects"), std::string::npos);
 }
 
 // A heap of 8 YCB objects: pushed, segmented, completed, planned on, grasped and lifted by the

@@ -30,6 +30,21 @@ Eigen::Vector3d centroid(const std::vector<Eigen::Vector3f>& points) {
   return points.empty() ? c : Eigen::Vector3d(c / static_cast<double>(points.size()));
 }
 
+/// The table of a frame with a known pose: its dominant near-horizontal plane, normal up.
+std::optional<Plane> tableOf(const RgbdFrame& frame, const HeightFilterConfig& config) {
+  if (!frame.pose_known) return std::nullopt;
+  const HeightMap map = computeHeightMap(frame, config);
+  if (!map.valid) return std::nullopt;
+  Plane table;
+  table.normal = map.support_plane_W.head<3>();
+  table.d = map.support_plane_W[3];
+  if (table.normal.z() < 0.0) {
+    table.normal = -table.normal;
+    table.d = -table.d;
+  }
+  return table;
+}
+
 }  // namespace
 
 const char* toString(PipelineStage stage) {
@@ -52,6 +67,8 @@ std::string PipelineConfig::validate() const {
     e << "planner." << s1;
   else if (const std::string s2 = executor.validate(); !s2.empty())
     e << "executor." << s2;
+  else if (const std::string s3 = table.validate(); !s3.empty())
+    e << "table." << s3;
   else if (!(object_clearance_m >= 0.0 && object_clearance_m <= 0.1))
     e << "object_clearance_m = " << object_clearance_m << " must be in [0, 0.1]";
   else if (!(look_settle_s >= 0.0 && look_settle_s <= 10.0))
@@ -206,10 +223,16 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
     out.grasp_input.scene_W = organized.cloud.subset(keep);
   }
   out.grasp_input.object_W = PointCloud::fromPoints(out.completion.points_R);
-  if (out.completion.symmetry.support_index >= 0)
+  const char* support_source = "no support plane";
+  if (const std::optional<Plane> table = tableOf(out.grasp_frame, config.table)) {
+    out.grasp_input.support_W = *table;
+    support_source = "above the table of the grasp frame";
+  } else if (out.completion.symmetry.support_index >= 0) {
     out.grasp_input.support_W =
         out.completion.support.planes[static_cast<std::size_t>(out.completion.symmetry.support_index)]
             .plane;
+    support_source = "above the completion's support plane (no table in the grasp frame)";
+  }
   out.grasp_input.robot_W = out.grasp_frame.X_WC.translation();
   out.gripper = toGripperModel(hand);
   out.plan = grasp::planGrasps(out.grasp_input, out.gripper, config.planner);
@@ -217,10 +240,10 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
     std::ostringstream m;
     if (out.plan.status == grasp::GraspPlanStatus::kPlanned) {
       const grasp::GraspCandidate& b = out.plan.best();
-      m << out.plan.candidates.size() << " candidates; best score " << b.score << ", width "
-        << 1000.0 * b.width_m << " mm, tilt " << b.tilt_deg << " deg";
+      m << out.plan.candidates.size() << " candidates " << support_source << "; best score "
+        << b.score << ", width " << 1000.0 * b.width_m << " mm, tilt " << b.tilt_deg << " deg";
     } else {
-      m << out.plan.message;
+      m << out.plan.message << " (" << support_source << ")";
     }
     if (!finish(PipelineStage::kPlan, t0, out.plan.status == grasp::GraspPlanStatus::kPlanned,
                 m.str()))

@@ -7,7 +7,7 @@
 //   3. shape completion by symmetry (ch. 4) of the final segmentation, the views of earlier
 //      pushes fused by the estimated motions (§6.2.3), and a mesh of it (§4.3);
 //   4. a grasp planned on the completed points (grasp/grasp_planner.hpp) against what the head
-//      camera sees of the rest of the scene, on the completion's support plane;
+//      camera sees of the rest of the scene, above the table found in that frame;
 //   5. the reactive grasp (ch. 5): executeGrasp() with the collision monitor on every frame,
 //      correcting until the grasp succeeds, then the lift.
 // Every stage reports its wall time; a stage that fails ends the object's attempt with the reason
@@ -22,6 +22,7 @@
 
 #include "nudge/core/rgbd_frame.hpp"
 #include "nudge/grasp/grasp_planner.hpp"
+#include "nudge/hypotheses/height_filter.hpp"
 #include "nudge/recognition/object_model.hpp"
 #include "nudge/robot/grasp_executor.hpp"
 #include "nudge/robot/segmentation_episode.hpp"
@@ -52,6 +53,13 @@ struct PipelineConfig {
   bool fuse_push_views = true;            ///< §6.2.3: complete from the views of all pushes
   shape::MeshConfig mesh;                 ///< §4.3 (Poisson by default)
   grasp::GraspPlannerConfig planner;
+  /// The table the planner keeps the hand above: the dominant near-horizontal plane of the grasp
+  /// frame (computeHeightMap, the support the initial hypotheses are measured on). Not the
+  /// completion's support plane: that is the best of ten for the symmetry search (§4.1.1), and in
+  /// a heap it is often a neighbour's tilted face that cuts through the object -- in 22 of 90
+  /// attempts on 30 YCB heaps every grasp collided with it. The completion's plane is the
+  /// fallback when the frame shows no table.
+  HeightFilterConfig table;
   /// Scene points within this of a completed point are the object's own, not obstacles: the
   /// segmentation misses parts of the object's surface, which the completion covers within a
   /// few millimetres (eval shape: 3-4 mm mean, 15 mm on the worst object).
