@@ -282,7 +282,7 @@ struct HeapOptions {
   std::string objects;
   int count = 8;
   int pushes = 5;
-  int max_objects = robot::PipelineConfig{}.max_objects;
+  int max_objects = robot::PipelineConfig::kDefaultMaxObjects;
   std::string depth = "rgbd";
 };
 

@@ -107,7 +107,10 @@ TEST(PipelineConfig, ValidateNamesTheField) {
   EXPECT_NE(invalid([](auto& c) { c.episode.num_pushes = 0; }).find("episode."), std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.executor.max_corrections = -1; }).find("executor."),
             std::string::npos);
-  EXPECT_NE(invalid([](auto& c) { c.table.max_planes = 0; }).find("table."), std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.grasp_table.max_planes = 0; }).find("grasp_table."),
+            std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.grasp_standing.max_tilt_deg = 0; }).find("grasp_standing."),
+            std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.max_objects = 0; }).find("max_objects"), std::string::npos);
 }
 
@@ -125,6 +128,13 @@ TEST(RunPipeline, SegmentsCompletesGraspsAndLiftsAnObjectFromAYcbHeap) {
   for (const robot::StageReport& s : r.stages) EXPECT_TRUE(s.ok) << toString(s.stage) << ": " << s.message;
   EXPECT_EQ(r.model.views.size(), r.episode.pushes.size());
   EXPECT_GT(r.mesh.mesh.faces.size(), 100u);
+  // The planner kept the hand above the table the frame shows, not another plane of the heap.
+  ASSERT_TRUE(r.grasp_input.support_W.has_value());
+  const Plane& table = *r.grasp_input.support_W;
+  EXPECT_GT(table.normal.z(), std::cos(2.0 * M_PI / 180.0));
+  const Eigen::Vector3d under_object = r.plan.best().X_WG.translation();
+  const Eigen::Vector3d true_table(under_object.x(), under_object.y(), sim::Environment{}.table_center_W.z());
+  EXPECT_NEAR(table.signedDistance(true_table), 0.0, 0.008);
   const eval::PipelineSceneResult& s = run.score;
   EXPECT_FALSE(s.object_id.empty());
   EXPECT_GE(s.f1, 0.8);

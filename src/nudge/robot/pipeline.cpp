@@ -30,19 +30,15 @@ Eigen::Vector3d centroid(const std::vector<Eigen::Vector3f>& points) {
   return points.empty() ? c : Eigen::Vector3d(c / static_cast<double>(points.size()));
 }
 
-/// The table of a frame with a known pose: its dominant near-horizontal plane, normal up.
-std::optional<Plane> tableOf(const RgbdFrame& frame, const HeightFilterConfig& config) {
+/// The frame's dominant near-horizontal plane, if the frame has a pose and one.
+std::optional<Plane> dominantPlaneOf(const RgbdFrame& frame, const HeightFilterConfig& config) {
   if (!frame.pose_known) return std::nullopt;
   const HeightMap map = computeHeightMap(frame, config);
   if (!map.valid) return std::nullopt;
-  Plane table;
-  table.normal = map.support_plane_W.head<3>();
-  table.d = map.support_plane_W[3];
-  if (table.normal.z() < 0.0) {
-    table.normal = -table.normal;
-    table.d = -table.d;
-  }
-  return table;
+  Plane plane;
+  plane.normal = map.support_plane_W.head<3>();
+  plane.d = map.support_plane_W[3];
+  return plane;
 }
 
 }  // namespace
@@ -67,8 +63,12 @@ std::string PipelineConfig::validate() const {
     e << "planner." << s1;
   else if (const std::string s2 = executor.validate(); !s2.empty())
     e << "executor." << s2;
-  else if (const std::string s3 = table.validate(); !s3.empty())
-    e << "table." << s3;
+  else if (const std::string s3 = grasp_planes.validate(); !s3.empty())
+    e << "grasp_planes." << s3;
+  else if (const std::string s4 = grasp_table.validate(); !s4.empty())
+    e << "grasp_table." << s4;
+  else if (const std::string s5 = grasp_standing.validate(); !s5.empty())
+    e << "grasp_standing." << s5;
   else if (!(object_clearance_m >= 0.0 && object_clearance_m <= 0.1))
     e << "object_clearance_m = " << object_clearance_m << " must be in [0, 0.1]";
   else if (!(look_settle_s >= 0.0 && look_settle_s <= 10.0))
@@ -210,6 +210,7 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   robot.lookAt(center);
   robot.wait(config.look_settle_s);
   out.grasp_frame = camera.capture();
+  const char* support_source = "no support plane";
   {
     CloudConfig cc;
     cc.pixel_stride = 2;
@@ -221,18 +222,33 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
     for (int i = 0; i < static_cast<int>(organized.cloud.size()); ++i)
       if (object_tree.nearest(organized.cloud.points_W[i]).sq_dist > clearance2) keep.push_back(i);
     out.grasp_input.scene_W = organized.cloud.subset(keep);
+
+    // The surface the object stands on, from this frame (PipelineConfig::grasp_standing).
+    const Eigen::Vector3d gravity_W = -Eigen::Vector3d::UnitZ();
+    std::vector<Plane> candidates;
+    for (const SupportPlane& s : findSupportPlanes(out.completion.points_R, organized.cloud.points_W,
+                                                   gravity_W, config.grasp_planes)
+                                     .planes)
+      candidates.push_back(s.plane);
+    const std::optional<Plane> dominant = dominantPlaneOf(out.grasp_frame, config.grasp_table);
+    if (dominant) candidates.push_back(*dominant);
+    const std::vector<Eigen::Vector3f>& seen = out.episode.segmentation.points.points_W;
+    const int k = seen.empty() ? -1 : standingSurface(candidates, seen, gravity_W, config.grasp_standing);
+    if (k >= 0) {
+      Plane plane = candidates[static_cast<std::size_t>(k)];
+      if (plane.normal.z() < 0.0) plane = Plane{-plane.normal, -plane.d};
+      out.grasp_input.support_W = plane;
+      support_source = dominant && k + 1 == static_cast<int>(candidates.size())
+                           ? "above the frame's dominant plane"
+                           : "above the plane under the object";
+    } else if (out.completion.symmetry.support_index >= 0) {
+      out.grasp_input.support_W =
+          out.completion.support.planes[static_cast<std::size_t>(out.completion.symmetry.support_index)]
+              .plane;
+      support_source = "above the completion's support plane (no plane under the object in the frame)";
+    }
   }
   out.grasp_input.object_W = PointCloud::fromPoints(out.completion.points_R);
-  const char* support_source = "no support plane";
-  if (const std::optional<Plane> table = tableOf(out.grasp_frame, config.table)) {
-    out.grasp_input.support_W = *table;
-    support_source = "above the table of the grasp frame";
-  } else if (out.completion.symmetry.support_index >= 0) {
-    out.grasp_input.support_W =
-        out.completion.support.planes[static_cast<std::size_t>(out.completion.symmetry.support_index)]
-            .plane;
-    support_source = "above the completion's support plane (no table in the grasp frame)";
-  }
   out.grasp_input.robot_W = out.grasp_frame.X_WC.translation();
   out.gripper = toGripperModel(hand);
   out.plan = grasp::planGrasps(out.grasp_input, out.gripper, config.planner);

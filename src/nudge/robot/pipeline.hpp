@@ -7,7 +7,7 @@
 //   3. shape completion by symmetry (ch. 4) of the final segmentation, the views of earlier
 //      pushes fused by the estimated motions (§6.2.3), and a mesh of it (§4.3);
 //   4. a grasp planned on the completed points (grasp/grasp_planner.hpp) against what the head
-//      camera sees of the rest of the scene, above the table found in that frame;
+//      camera sees of the rest of the scene, above the surface it stands on in that frame;
 //   5. the reactive grasp (ch. 5): executeGrasp() with the collision monitor on every frame,
 //      correcting until the grasp succeeds, then the lift.
 // Every stage reports its wall time; a stage that fails ends the object's attempt with the reason
@@ -26,6 +26,7 @@
 #include "nudge/recognition/object_model.hpp"
 #include "nudge/robot/grasp_executor.hpp"
 #include "nudge/robot/segmentation_episode.hpp"
+#include "nudge/shape/support_planes.hpp"
 #include "nudge/shape/surface_mesh.hpp"
 #include "nudge/shape/symmetry_completion.hpp"
 
@@ -53,13 +54,18 @@ struct PipelineConfig {
   bool fuse_push_views = true;            ///< §6.2.3: complete from the views of all pushes
   shape::MeshConfig mesh;                 ///< §4.3 (Poisson by default)
   grasp::GraspPlannerConfig planner;
-  /// The table the planner keeps the hand above: the dominant near-horizontal plane of the grasp
-  /// frame (computeHeightMap, the support the initial hypotheses are measured on). Not the
-  /// completion's support plane: that is the best of ten for the symmetry search (§4.1.1), and in
-  /// a heap it is often a neighbour's tilted face that cuts through the object -- in 22 of 90
-  /// attempts on 30 YCB heaps every grasp collided with it. The completion's plane is the
-  /// fallback when the frame shows no table.
-  HeightFilterConfig table;
+  /// The surface the planner keeps the hand above: of the planes the grasp frame shows -- those
+  /// around the object (findSupportPlanes, §4.1.1's search) and the frame's dominant
+  /// near-horizontal one (computeHeightMap, on which the initial hypotheses measure heights) --
+  /// the highest near-horizontal plane under the seen object (standingSurface). Not the
+  /// completion's support plane: that is the best of ten for the symmetry search, and in a heap
+  /// it is often a neighbour's tilted face through the object (22 of 90 attempts on 30 YCB heaps
+  /// ended with every grasp colliding with it). Nor the frame's dominant plane alone: with the
+  /// head on the object, a box's top beside it can fill enough of the image to be taken for the
+  /// table. The completion's plane is the fallback when no candidate qualifies.
+  SupportPlaneConfig grasp_planes;
+  HeightFilterConfig grasp_table;
+  StandingSurfaceConfig grasp_standing;
   /// Scene points within this of a completed point are the object's own, not obstacles: the
   /// segmentation misses parts of the object's surface, which the completion covers within a
   /// few millimetres (eval shape: 3-4 mm mean, 15 mm on the worst object).
@@ -77,7 +83,8 @@ struct PipelineConfig {
   /// grasp failed), the next one starts a new episode on the current scene, excluding the objects
   /// tried before (EpisodeConfig::excluded_W). 3: in 20 YCB heaps 3, 7 and 9 scenes lifted an
   /// object within 1, 2 and 3 objects tried (eval pipeline; 113 s per scene on a shared machine).
-  int max_objects = 3;
+  static constexpr int kDefaultMaxObjects = 3;
+  int max_objects = kDefaultMaxObjects;
   /// Empty if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
 };

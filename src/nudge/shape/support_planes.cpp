@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 #include "nudge/core/check.hpp"
@@ -158,6 +159,59 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
                          : "no plane within " + std::to_string(config.max_tilt_deg) +
                                " deg of horizontal in the object's neighbourhood";
   return result;
+}
+
+std::string StandingSurfaceConfig::validate() const {
+  std::ostringstream e;
+  if (!(max_tilt_deg > 0.0 && max_tilt_deg <= 90.0))
+    e << "max_tilt_deg = " << max_tilt_deg << " must be in (0, 90]; ";
+  if (!(below_tolerance_m >= 0.0 && std::isfinite(below_tolerance_m)))
+    e << "below_tolerance_m = " << below_tolerance_m << " must be >= 0; ";
+  if (!(max_below_fraction >= 0.0 && max_below_fraction < 1.0))
+    e << "max_below_fraction = " << max_below_fraction << " must be in [0, 1); ";
+  std::string s = e.str();
+  if (!s.empty()) s.resize(s.size() - 2);
+  return s;
+}
+
+int standingSurface(const std::vector<Plane>& candidates, const std::vector<Eigen::Vector3f>& object_W,
+                    const Eigen::Vector3d& gravity_W, const StandingSurfaceConfig& config) {
+  const std::string error = config.validate();
+  NUDGE_CHECK(error.empty(), "StandingSurfaceConfig: ", error);
+  NUDGE_CHECK(!object_W.empty(), "standingSurface: the object has no points");
+  NUDGE_CHECK(gravity_W.allFinite() && gravity_W.norm() > 1e-9,
+              "standingSurface: gravity must be a finite non-zero vector");
+  const Eigen::Vector3d up = -gravity_W.normalized();
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (const auto& p : object_W) center += p.cast<double>();
+  center /= static_cast<double>(object_W.size());
+  const double cos_max_tilt = std::cos(config.max_tilt_deg * M_PI / 180.0);
+  const std::size_t max_below =
+      static_cast<std::size_t>(config.max_below_fraction * static_cast<double>(object_W.size()));
+  int best = -1;
+  double best_height = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    Plane plane = candidates[k];
+    const double norm = plane.normal.norm();
+    if (!(norm > 1e-9) || !plane.normal.allFinite() || !std::isfinite(plane.d)) continue;
+    plane.normal /= norm;
+    plane.d /= norm;
+    if (plane.normal.dot(up) < 0.0) {
+      plane.normal = -plane.normal;
+      plane.d = -plane.d;
+    }
+    if (plane.normal.dot(up) < cos_max_tilt) continue;
+    const double height = plane.signedDistance(center);  // of the centroid above the plane
+    if (!(height > 0.0) || height >= best_height) continue;
+    std::size_t below = 0;
+    for (const auto& p : object_W)
+      if (plane.signedDistance(p.cast<double>()) < -config.below_tolerance_m && ++below > max_below)
+        break;
+    if (below > max_below) continue;
+    best = static_cast<int>(k);
+    best_height = height;
+  }
+  return best;
 }
 
 }  // namespace nudge

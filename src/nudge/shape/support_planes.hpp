@@ -91,4 +91,29 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
                                      const Eigen::Vector3d& gravity_W,
                                      const SupportPlaneConfig& config = {});
 
+/// Options of standingSurface().
+struct StandingSurfaceConfig {
+  /// Planes tilted more than this from horizontal are not considered [deg]: a table is level to
+  /// within a degree or two and a head camera's pose adds about as much, while the tilted faces
+  /// of neighbours in a heap that the §4.1.1 rating can prefer are 10 deg and more.
+  double max_tilt_deg = 5.0;
+  /// An object point is under a plane when more than this below it [m]: depth noise at 70 cm and
+  /// the plane fit's misfit across the object.
+  double below_tolerance_m = 0.01;
+  /// A plane with more than this share of the object's points under it cuts through the object.
+  double max_below_fraction = 0.05;
+  /// Empty if valid, otherwise a message naming field, value and constraint.
+  std::string validate() const;
+};
+
+/// The surface the object `object_W` (its seen points) stands on, for keeping a hand above it:
+/// of `candidates`, the near-horizontal plane (max_tilt_deg) that the object does not cut
+/// (max_below_fraction) and that is nearest under the object's centroid -- the highest plane
+/// under the object. So a neighbouring box's top beside the object is not taken (the object
+/// reaches below it), the floor below the table is not (the table is higher), and a box the
+/// object lies on is. Normals may point either way. Returns the index in `candidates`, or -1 if
+/// none qualifies. Throws nudge::Error for an invalid config, an empty object or a zero gravity.
+int standingSurface(const std::vector<Plane>& candidates, const std::vector<Eigen::Vector3f>& object_W,
+                    const Eigen::Vector3d& gravity_W, const StandingSurfaceConfig& config = {});
+
 }  // namespace nudge
