@@ -293,6 +293,91 @@ TEST(GraspPlanner, PadsOnEdgesAreNotAntipodal) {
   EXPECT_GT(plan.num_not_antipodal, lenient.num_not_antipodal);
 }
 
+// 4d. The hold rule's volume and centre of mass in closed form: a box (grid along its faces and
+// turned 30 deg against them), a cylinder lying on its side, and an L of two boxes.
+TEST(GraspPlanner, MassEstimateOfBoxesAndALyingCylinder) {
+  const Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d c(0.55, 0.02, kTableZ + 0.06);
+  PointCloud box;
+  addBox(box, c, 0.0, {0.06, 0.04, 0.12}, 0.003);
+  for (const double turn : {0.0, M_PI / 6}) {
+    const Eigen::Vector3d e1(std::cos(turn), std::sin(turn), 0.0), e2 = up.cross(e1);
+    const MassEstimate m = estimateMass(box.points_W, c, e1, e2, up, 0.01);
+    EXPECT_NEAR(m.volume_m3, 0.06 * 0.04 * 0.12, 0.1 * 0.06 * 0.04 * 0.12) << "turn " << turn;
+    EXPECT_LE((m.centroid_W - c).norm(), 0.003) << "turn " << turn;
+  }
+  // A 25-cm cylinder of radius 3.4 cm (a bleach bottle's size) lying along x.
+  const double r = 0.034, len = 0.25;
+  PointCloud standing = cylinder({0.0, 0.0}, -0.5 * len, r, len, 0.003);
+  std::vector<Eigen::Vector3f> lying;
+  const Eigen::Vector3d axis_centre(0.5, -0.1, kTableZ + r);
+  for (const auto& p : standing.points_W)
+    lying.push_back((axis_centre + Eigen::Vector3d(p.z(), p.y(), p.x())).cast<float>());
+  const MassEstimate mc = estimateMass(lying, axis_centre, Eigen::Vector3d::UnitX(),
+                                       Eigen::Vector3d::UnitY(), up, 0.01);
+  EXPECT_NEAR(mc.volume_m3, M_PI * r * r * len, 0.1 * M_PI * r * r * len);
+  EXPECT_LE((mc.centroid_W - axis_centre).norm(), 0.003);
+  // An L: the 6 x 4 x 12 box and a 10 x 4 x 4 bar beside its foot; the centre of mass moves
+  // towards the bar by its share of the volume.
+  PointCloud l = box;
+  const Eigen::Vector3d bar_c = c + Eigen::Vector3d(0.08, 0.0, -0.04);
+  addBox(l, bar_c, 0.0, {0.10, 0.04, 0.04}, 0.003);
+  const double v_box = 0.06 * 0.04 * 0.12, v_bar = 0.10 * 0.04 * 0.04;
+  const Eigen::Vector3d com = (v_box * c + v_bar * bar_c) / (v_box + v_bar);
+  const MassEstimate ml = estimateMass(l.points_W, c, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), up, 0.01);
+  EXPECT_NEAR(ml.volume_m3, v_box + v_bar, 0.1 * (v_box + v_bar));
+  EXPECT_LE((ml.centroid_W - com).norm(), 0.005) << ml.centroid_W.transpose() << " vs " << com.transpose();
+  EXPECT_THROW(estimateMass(box.points_W, c, Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitY(), up, 0.0), Error);
+}
+
+// 4e. The hold rule: a 25 x 6 x 6 cm bar lying on the table with neighbours along both sides of
+// its middle 16 cm, so that the jaws fit only at its ends, 10 cm or more from its centre. As
+// dense as water (0.9 kg), its weight's torque there (> 0.88 N m) exceeds what the pads resist
+// (2 x 0.02 m x 15 N = 0.6 N m), and the grasps the rule leaves near the centre collide: no
+// grasp. A tenth as dense, or with the rule off, the ends are grasped.
+TEST(GraspPlanner, AHeavyBarIsNotGrippedFarFromItsCentre) {
+  const Eigen::Vector3d c(0.55, 0.0, kTableZ + 0.03), size(0.25, 0.06, 0.06);
+  GraspInput in;
+  addBox(in.object_W, c, 0.0, size, 0.003);
+  for (const double side : {-1.0, 1.0})
+    addBox(in.scene_W, {c.x(), side * (0.03 + 0.01 + 0.01), kTableZ + 0.05}, 0.0, {0.16, 0.02, 0.10},
+           0.004, false);
+  in.support_W = table();
+  const GripperModel gripper;
+  const GraspPlan heavy = planGrasps(in, gripper);
+  EXPECT_EQ(heavy.status, GraspPlanStatus::kNoCandidate);
+  EXPECT_NE(heavy.message.find("collide"), std::string::npos) << heavy.message;
+  EXPECT_GT(heavy.num_not_holding, 0) << heavy.message;
+  EXPECT_NEAR(heavy.estimated_mass_kg, 1000.0 * size.prod(), 0.1 * 1000.0 * size.prod());
+  EXPECT_LE((heavy.estimated_com_W - c).norm(), 0.006);  // half a 1-cm column: the grid's phase
+
+  GraspPlannerConfig light;
+  light.assumed_density_kg_m3 = 100.0;
+  const GraspPlan ends = planGrasps(in, gripper, light);
+  ASSERT_EQ(ends.status, GraspPlanStatus::kPlanned) << ends.message;
+  const double max_torque = 2.0 * gripper.pad_torsional_friction_m * gripper.grip_force_n;
+  for (const GraspCandidate& g : ends.candidates) {
+    EXPECT_GE(std::abs(g.X_WG.translation().x() - c.x()), 0.09) << g.X_WG.translation().transpose();
+    EXPECT_LE(g.weight_torque_nm, max_torque);
+    EXPECT_GT(g.weight_torque_nm, 0.0);
+  }
+  GraspPlannerConfig off;
+  off.assumed_density_kg_m3 = 0.0;
+  const GraspPlan unchecked = planGrasps(in, gripper, off);
+  ASSERT_EQ(unchecked.status, GraspPlanStatus::kPlanned) << unchecked.message;
+  EXPECT_EQ(unchecked.num_not_holding, 0);
+  EXPECT_EQ(unchecked.estimated_mass_kg, 0.0);
+
+  // Too heavy for the pads' friction wherever it is gripped: 2 x 1.2 x 3 N < 0.9 kg x g.
+  GripperModel weak;
+  weak.grip_force_n = 3.0;
+  const GraspPlan slips = planGrasps(in, weak);
+  EXPECT_EQ(slips.status, GraspPlanStatus::kNoCandidate);
+  EXPECT_NE(slips.message.find("weigh more than"), std::string::npos) << slips.message;
+  weak.grip_force_n = 0.0;
+  EXPECT_NE(weak.validate().find("grip_force_n"), std::string::npos);
+}
+
 // 5. The collision model against points just inside and just outside its parts.
 TEST(GraspPlanner, GripperCollisionModelMatchesItsBoxes) {
   const GripperModel g;

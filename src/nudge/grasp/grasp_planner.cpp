@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <sstream>
+#include <unordered_map>
 #include <unordered_set>
 
 #include "nudge/core/check.hpp"
@@ -222,6 +223,8 @@ Eigen::Vector3d majorAxis(const std::vector<Eigen::Vector3f>& points, const Eige
   return std::cos(angle) * b1 + std::sin(angle) * b2;
 }
 
+constexpr double kGravity = 9.81;  // [m/s^2]
+
 /// A unit vector orthogonal to unit v.
 Eigen::Vector3d anyOrthogonal(const Eigen::Vector3d& v) {
   const Eigen::Vector3d t =
@@ -259,6 +262,73 @@ struct Accepted {
 // ---- Validation
 // -----------------------------------------------------------------------------------
 
+MassEstimate estimateMass(const std::vector<Eigen::Vector3f>& points_W, const Eigen::Vector3d& origin_W,
+                          const Eigen::Vector3d& e1, const Eigen::Vector3d& e2,
+                          const Eigen::Vector3d& up, double cell_m) {
+  NUDGE_CHECK(std::isfinite(cell_m) && cell_m > 0.0, "estimateMass: cell_m = ", cell_m,
+              " must be finite and > 0");
+  struct Column {
+    double lo = kInf, hi = -kInf;
+  };
+  std::unordered_map<std::int64_t, Column> columns;
+  std::vector<Eigen::Vector2d> footprint;
+  footprint.reserve(points_W.size());
+  for (const auto& pf : points_W) {
+    const Eigen::Vector3d p = pf.cast<double>() - origin_W;
+    const Eigen::Vector2d q(p.dot(e1), p.dot(e2));
+    footprint.push_back(q);
+    const auto i = static_cast<std::int64_t>(std::floor(q.x() / cell_m));
+    const auto j = static_cast<std::int64_t>(std::floor(q.y() / cell_m));
+    Column& c = columns[(i << 32) ^ (j & 0xffffffff)];
+    c.lo = std::min(c.lo, p.dot(up));
+    c.hi = std::max(c.hi, p.dot(up));
+  }
+  MassEstimate m;
+  if (columns.empty()) {
+    m.centroid_W = origin_W;
+    return m;
+  }
+  // The convex hull of the footprint (Andrew's monotone chain).
+  std::sort(footprint.begin(), footprint.end(), [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return a.x() < b.x() || (a.x() == b.x() && a.y() < b.y());
+  });
+  const auto cross = [](const Eigen::Vector2d& o, const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+    return (a.x() - o.x()) * (b.y() - o.y()) - (a.y() - o.y()) * (b.x() - o.x());
+  };
+  std::vector<Eigen::Vector2d> hull(2 * footprint.size());
+  std::size_t k = 0;
+  for (std::size_t i = 0; i < footprint.size(); ++i) {
+    while (k >= 2 && cross(hull[k - 2], hull[k - 1], footprint[i]) <= 0) --k;
+    hull[k++] = footprint[i];
+  }
+  for (std::size_t i = footprint.size() - 1, t = k + 1; i-- > 0;) {
+    while (k >= t && cross(hull[k - 2], hull[k - 1], footprint[i]) <= 0) --k;
+    hull[k++] = footprint[i];
+  }
+  hull.resize(k > 0 ? k - 1 : 0);  // counter-clockwise, the first point not repeated
+  const auto inside = [&](const Eigen::Vector2d& q) {
+    if (hull.size() < 3) return false;
+    for (std::size_t i = 0; i < hull.size(); ++i)
+      if (cross(hull[i], hull[(i + 1) % hull.size()], q) < 0) return false;
+    return true;
+  };
+  // The columns whose centre lies inside the hull, each its span times the cell's area: free of
+  // the grid's phase (a face on a cell border adds a column outside the hull, not a full one).
+  Eigen::Vector3d moment = Eigen::Vector3d::Zero();
+  for (const auto& [key, c] : columns) {
+    const auto i = key >> 32;
+    const auto j = static_cast<std::int64_t>(static_cast<std::int32_t>(key & 0xffffffff));
+    const Eigen::Vector2d q((static_cast<double>(i) + 0.5) * cell_m, (static_cast<double>(j) + 0.5) * cell_m);
+    if (!inside(q)) continue;
+    const double v = cell_m * cell_m * (c.hi - c.lo);
+    m.volume_m3 += v;
+    moment += v * (q.x() * e1 + q.y() * e2 + 0.5 * (c.lo + c.hi) * up);
+  }
+  m.centroid_W = origin_W + (m.volume_m3 > 0.0 ? Eigen::Vector3d(moment / m.volume_m3)
+                                               : Eigen::Vector3d::Zero());
+  return m;
+}
+
 std::string GripperModel::validate() const {
   std::ostringstream os;
   const auto positive = [&](const char* name, double v) {
@@ -279,6 +349,11 @@ std::string GripperModel::validate() const {
   finite("finger_center_z_m", finger_center_z_m);
   finite("palm_center_z_m", palm_center_z_m);
   positive("forearm_radius_m", forearm_radius_m);
+  positive("grip_force_n", grip_force_n);
+  positive("pad_friction", pad_friction);
+  if (os.tellp() == 0 && !(std::isfinite(pad_torsional_friction_m) && pad_torsional_friction_m >= 0.0))
+    os << "GripperModel.pad_torsional_friction_m = " << pad_torsional_friction_m
+       << ": must be finite and >= 0";
   if (os.tellp() == 0 && !(std::isfinite(forearm_length_m) && forearm_length_m >= 0.0))
     os << "GripperModel.forearm_length_m = " << forearm_length_m << ": must be finite and >= 0";
   return os.str();
@@ -293,6 +368,9 @@ std::string GraspPlannerConfig::validate() const {
   const auto fin = [](double v) { return std::isfinite(v); };
   check(fin(friction_coefficient) && friction_coefficient > 0, "friction_coefficient",
         friction_coefficient, "must be finite and > 0");
+  check(fin(assumed_density_kg_m3) && assumed_density_kg_m3 >= 0, "assumed_density_kg_m3",
+        assumed_density_kg_m3, "must be finite and >= 0");
+  check(fin(mass_cell_m) && mass_cell_m > 0, "mass_cell_m", mass_cell_m, "must be finite and > 0");
   check(num_tilts >= 1, "num_tilts", num_tilts, "must be >= 1");
   check(fin(max_tilt_deg) && max_tilt_deg >= 0 && max_tilt_deg <= 90, "max_tilt_deg", max_tilt_deg,
         "must be in [0, 90]");
@@ -493,6 +571,19 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   for (const auto& p : obj)
     object_radius = std::max(object_radius, (p.cast<double>() - center).norm());
 
+  // The hold rule's mass and centre of mass (GraspPlannerConfig::assumed_density_kg_m3).
+  const bool hold_rule = config.assumed_density_kg_m3 > 0.0;
+  double weight_n = 0.0;
+  Eigen::Vector3d com = center;
+  if (hold_rule) {
+    const MassEstimate m = estimateMass(obj, centroid, e1, e2, up, config.mass_cell_m);
+    plan.estimated_mass_kg = config.assumed_density_kg_m3 * m.volume_m3;
+    plan.estimated_com_W = com = m.centroid_W;
+    weight_n = kGravity * plan.estimated_mass_kg;
+  }
+  const double max_weight_n = 2.0 * gripper.pad_friction * gripper.grip_force_n;
+  const double max_torque_nm = 2.0 * gripper.pad_torsional_friction_m * gripper.grip_force_n;
+
   // Scene: drop points on/below the support, on the object, beyond reach; thin.
   std::vector<Eigen::Vector3f> scene;
   {
@@ -582,7 +673,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   ColumnGrid slab_grid, object_grid, scene_grid;
   std::vector<int> slab;
   std::vector<Accepted> accepted;
-  int num_antipodal = 0, num_in_aperture = 0, num_reachable = 0;
+  int num_antipodal = 0, num_in_aperture = 0, num_reachable = 0, num_holding = 0;
   int hit_plane = 0, hit_object = 0, hit_scene = 0;
   double narrowest_antipodal = kInf;
 
@@ -681,13 +772,24 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
           continue;
         }
         ++num_reachable;
-        // 6. Collisions of the swept gripper at the open width.
-        const double width =
-            std::min(gripper.max_width_m, contact_width + 2.0 * config.clearance_m);
         const Eigen::Vector3d g_L(x0, 0.5 * (ymin + ymax), z0);
         Eigen::Isometry3d X_WG = Eigen::Isometry3d::Identity();
         X_WG.linear() = o.R;
         X_WG.translation() = center + o.R * g_L;
+        // The hold rule: the weight through the pads' friction, its torque about the closing axis
+        // through their torsional friction.
+        double torque = 0.0;
+        if (hold_rule) {
+          torque = std::abs((com - X_WG.translation()).cross(-weight_n * up).dot(o.R.col(1)));
+          if (weight_n > max_weight_n || torque > max_torque_nm) {
+            ++plan.num_not_holding;
+            continue;
+          }
+        }
+        ++num_holding;
+        // 6. Collisions of the swept gripper at the open width.
+        const double width =
+            std::min(gripper.max_width_m, contact_width + 2.0 * config.clearance_m);
         const Parts parts = gripperParts(gripper, width, sweep);
         if (input.support_W &&
             partsPlaneDistance(parts, X_WG, *input.support_W) < config.collision_margin_m) {
@@ -746,6 +848,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
         c.normal_finger_W = o.R * nf;
         c.tilt_deg = o.tilt_deg;
         c.min_obstacle_distance_m = min_obstacle;
+        c.weight_torque_nm = torque;
         accepted.push_back({c, X_WG.translation()});
       }
   }
@@ -775,7 +878,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
     os << plan.candidates.size() << " grasps kept of " << plan.num_accepted << " accepted, "
        << plan.num_evaluated << " evaluated (" << plan.num_not_antipodal << " not antipodal, "
        << plan.num_too_wide << " too wide, " << plan.num_unreachable << " unreachable, "
-       << plan.num_colliding << " colliding)";
+       << plan.num_not_holding << " not holding, " << plan.num_colliding << " colliding)";
     return finish(GraspPlanStatus::kPlanned, os.str());
   }
   if (plan.num_evaluated == 0) {
@@ -793,8 +896,17 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
     os << "all " << num_in_aperture
        << " candidates within the aperture are unreachable (from below the support or from the "
           "far side of the object)";
+  } else if (num_holding == 0) {
+    os << "no grasp holds the object: its estimated " << plan.estimated_mass_kg << " kg (at "
+       << config.assumed_density_kg_m3 << " kg/m^3) ";
+    if (weight_n > max_weight_n)
+      os << "weigh more than the pads' friction holds (" << max_weight_n / kGravity << " kg)";
+    else
+      os << "turn in the jaws at all " << num_reachable
+         << " reachable candidates (torque about the closing axis above " << max_torque_nm
+         << " N m)";
   } else {
-    os << "all " << num_reachable << " reachable candidates collide (" << hit_scene
+    os << "all " << num_holding << " holding candidates collide (" << hit_scene
        << " with the scene, " << hit_plane << " with the support plane, " << hit_object
        << " with the object on the approach)";
   }

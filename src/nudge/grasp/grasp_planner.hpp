@@ -34,8 +34,9 @@
 //    the line between the contacts, outside the friction cone of half-angle atan(mu) about y_G,
 //    or fewer than min_patch_share_in_cone of a patch's points with their own normal inside it) ->
 //    too wide (contact width > max_width - 2 clearance_m) -> unreachable (see reachability below)
-//    -> colliding. Antipodality is tested before the width so that an object too big for the hand
-//    is reported as such, not as "no antipodal pair" because of its corners.
+//    -> not holding (the hold rule, GraspPlannerConfig::assumed_density_kg_m3) -> colliding.
+//    Antipodality is tested before the width so that an object too big for the hand is reported
+//    as such, not as "no antipodal pair" because of its corners.
 // 6. Collisions, at the open width (contact width + 2 clearance_m) over the whole straight approach
 //    from the pregrasp pose (pregrasp_distance_m back along -z_G) to the grasp pose, i.e. the swept
 //    volume of every part (pads, finger links, palm, forearm cylinder): no scene point within
@@ -96,6 +97,12 @@ struct GripperModel {
   /// back along -z_G.
   double forearm_radius_m = 0.028;
   double forearm_length_m = 0.30;
+  /// What the closed jaws can hold (the hold rule, GraspPlannerConfig::assumed_density_kg_m3):
+  /// the force of each jaw on the object [N], the pads' Coulomb friction and their torsional
+  /// friction, the torque a pad resists about its normal per newton of grip [m].
+  double grip_force_n = 15.0;
+  double pad_friction = 1.2;
+  double pad_torsional_friction_m = 0.02;
   /// z_G of the palm's back face, where the forearm starts [m].
   double palmBackZ() const { return palm_center_z_m - palm_half_m.z(); }
   /// Empty if valid, otherwise a message naming field, value and constraint.
@@ -104,6 +111,16 @@ struct GripperModel {
 
 /// Options of planGrasps(). Every length in metres, every angle in degrees.
 struct GraspPlannerConfig {
+  /// The hold rule: a grasp must hold the object's weight, which the robot does not know, so it
+  /// assumes the object may be as dense as water. The mass is this density times the volume of
+  /// the object's points (the vertical spans of its 1-cm columns over the support, the centre of
+  /// mass their centre); a grasp is rejected when the weight exceeds the pads' friction
+  /// (2 pad_friction grip_force_n), or when its torque about the closing axis exceeds the pads'
+  /// torsional friction (2 pad_torsional_friction_m grip_force_n): a long heavy object gripped
+  /// far from its centre turns in the jaws and stays on the table at one end (a lying bleach
+  /// bottle gripped at its neck, YCB heaps 13 and 23). 0 turns the rule off.
+  double assumed_density_kg_m3 = 1000.0;
+  double mass_cell_m = 0.01;  ///< column width of the volume estimate
   /// Coulomb friction between pad and object; the friction cone's half-angle is atan(mu).
   /// 0.5 (26.6 deg): rubber pads on cardboard or plastic give 0.6-1.0; the lower value leaves a
   /// margin for the completion's normal errors (a few degrees on a flat face).
@@ -215,6 +232,8 @@ struct GraspCandidate {
   double tilt_deg = 0;  ///< angle of the approach from straight down (0 top-down, 90 side)
   /// Swept gripper to the nearest scene point [m]; inf if none is within clearance_scale_m.
   double min_obstacle_distance_m = 0;
+  /// Torque of the estimated weight about the closing axis [N m] (the hold rule; 0 if off).
+  double weight_torque_nm = 0;
 };
 
 enum class GraspPlanStatus { kPlanned, kNoCandidate, kBadInput };
@@ -232,12 +251,31 @@ struct GraspPlan {
   /// each stage (in the order of the header comment; each candidate counts once).
   int num_evaluated = 0, num_too_wide = 0, num_colliding = 0, num_unreachable = 0,
       num_not_antipodal = 0;
+  int num_not_holding = 0;  ///< would let the object slip or turn in the jaws (the hold rule)
+  /// The hold rule's estimates (0 if off): mass at the assumed density [kg], centre of mass (W).
+  double estimated_mass_kg = 0;
+  Eigen::Vector3d estimated_com_W = Eigen::Vector3d::Zero();
   int num_accepted = 0;  ///< passed every test (before max_candidates and duplicates)
   int num_object_points = 0, num_scene_points = 0;  ///< after thinning and filtering
   double ms = 0;                                    ///< wall time of planGrasps
   /// The first candidate; throws nudge::Error if there is none.
   const GraspCandidate& best() const;
 };
+
+/// Volume and centre of the solid that `points_W` bound (the hold rule's estimate), with up the
+/// vertical and e1, e2 horizontal unit axes (origin_W their origin): the points are binned in
+/// cell_m x cell_m columns, and each column whose centre lies inside the convex hull of the
+/// footprint adds its vertical span (lowest to highest point) times the cell's area. Close for a
+/// closed surface that every vertical line meets in one interval (a box, a cylinder lying or
+/// standing: within ~10 %); cavities open to the top count as full (conservative for the rule).
+/// Throws nudge::Error for a cell_m that is not positive.
+struct MassEstimate {
+  double volume_m3 = 0.0;
+  Eigen::Vector3d centroid_W = Eigen::Vector3d::Zero();
+};
+MassEstimate estimateMass(const std::vector<Eigen::Vector3f>& points_W, const Eigen::Vector3d& origin_W,
+                          const Eigen::Vector3d& e1, const Eigen::Vector3d& e2,
+                          const Eigen::Vector3d& up, double cell_m);
 
 /// Plans grasps (see the header comment). Throws nudge::Error for an invalid gripper or config;
 /// returns kBadInput for bad data, kNoCandidate with the reason when no grasp survives.

@@ -155,6 +155,9 @@ grasp::GripperModel toGripperModel(const HandGeometry& hand) {
   g.palm_center_z_m = hand.palm_center_z_m;
   g.forearm_radius_m = hand.forearm_radius_m;
   g.forearm_length_m = hand.forearm_length_m;
+  g.grip_force_n = hand.grip_force_n;
+  g.pad_friction = hand.pad_friction;
+  g.pad_torsional_friction_m = hand.pad_torsional_friction_m;
   return g;
 }
 

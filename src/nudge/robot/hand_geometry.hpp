@@ -26,6 +26,13 @@ struct HandGeometry {
   /// Short wrist/forearm segment (visual only) from the palm back along -z.
   double forearm_radius_m = 0.028;
   double forearm_length_m = 0.30;
+  /// The grip: each jaw presses with this force on what it closed on, whatever the width (a
+  /// force-limited gripper, as industrial two-jaw grippers: 20-235 N for a Robotiq 2F-85; 15 N
+  /// is at the weak end) [N]; the pads' Coulomb friction (rubber on cardboard or plastic) and
+  /// their torsional friction, torque per newton of grip about the pad normal [m].
+  double grip_force_n = 15.0;
+  double pad_friction = 1.2;
+  double pad_torsional_friction_m = 0.02;
 
   /// Centre of the thumb (j = 0, at -y) or finger (j = 1, at +y) fingertip pad in G.
   Eigen::Vector3d fingertipCenter(int jaw, double width_m) const {
