@@ -471,8 +471,11 @@ TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
   EXPECT_FALSE(plain.isExcluded(*plain.selected()));
   EXPECT_EQ(u_excl.selected_id, -1) << describe(u_excl);
   EXPECT_EQ(excluding.selected(), nullptr);
-  for (const TrackedHypothesis& t : excluding.hypotheses())
-    if (t.id == tracked_id) EXPECT_TRUE(excluding.isExcluded(t));
+  for (const TrackedHypothesis& t : excluding.hypotheses()) {
+    if (t.id == tracked_id) {
+      EXPECT_TRUE(excluding.isExcluded(t));
+    }
+  }
   EXPECT_THROW(excluding.setExcluded({}, 0.0, 0.3), Error);
 }
 
