@@ -446,8 +446,9 @@ Run registerEvalPipeline(CLI::App& eval) {
     }();
     eval::writePipelineEvalJson(r, config, o->json);
     std::printf("eval pipeline: %d scenes: segmented %.2f, completed %.2f, lifted %.2f; %.0f s per "
-                "scene; wrote %s\n",
+                "scene%s; wrote %s\n",
                 r.scenes, r.segmented_rate, r.completed_rate, r.lifted_rate, r.seconds_mean,
+                r.errors > 0 ? ("; " + std::to_string(r.errors) + " scene(s) failed with an error").c_str() : "",
                 o->json.c_str());
     return 0;
   };

@@ -165,9 +165,19 @@ PipelineEvalResult evaluatePipeline(const PipelineEvalConfig& config,
     scene.count = config.count;
     scene.depth = config.depth;
     const auto t0 = std::chrono::steady_clock::now();
-    SimPipelineRun run = runSimPipeline(scene, config.pipeline, config.criteria);
+    PipelineSceneResult s;
+    try {
+      s = runSimPipeline(scene, config.pipeline, config.criteria).score;
+    } catch (const Error& e) {
+      // The world failed (a simulation that went unstable), not the robot: the scene counts as
+      // failed, with the reason, and the evaluation goes on.
+      s = PipelineSceneResult{};
+      s.seed = scene.seed;
+      s.reached = "error";
+      s.message = std::string("error: ") + e.what();
+      ++out.errors;
+    }
     total_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    const PipelineSceneResult& s = run.score;
     out.segmented_rate += s.segmented;
     out.completed_rate += s.completed;
     out.lifted_rate += s.lifted;
@@ -231,6 +241,7 @@ void writePipelineEvalJson(const PipelineEvalResult& result, const PipelineEvalC
                            {"lifted_rate", result.lifted_rate},
                            {"stage_seconds", result.stage_seconds},
                            {"scenes", result.scenes},
+                           {"errors", result.errors},
                            {"seconds_mean", result.seconds_mean},
                            {"criteria",
                             {{"min_f1", config.criteria.min_f1},

@@ -108,12 +108,16 @@ struct PipelineEvalResult {
   double segmented_rate = 0, completed_rate = 0, lifted_rate = 0;
   std::map<std::string, double> stage_seconds;  ///< mean over the scenes reaching the stage
   double seconds_mean = 0;                      ///< mean wall time per scene
+  /// Scenes whose world failed (nudge::Error from the simulation, e.g. an unstable step): each
+  /// counts as not lifted, with reached "error" and the message; the others go on.
+  int errors = 0;
   std::vector<PipelineSceneResult> per_scene;
 };
 
 using PipelineEvalProgress = std::function<void(int k, int n, const PipelineSceneResult&)>;
 
-/// Runs the scenes. Throws nudge::Error for an invalid config.
+/// Runs the scenes. Throws nudge::Error for an invalid config; an error in one scene's world is
+/// recorded in that scene (PipelineEvalResult::errors), not thrown.
 PipelineEvalResult evaluatePipeline(const PipelineEvalConfig& config,
                                     const PipelineEvalProgress& progress = {});
 
