@@ -333,7 +333,7 @@ TEST(GraspPlanner, MassEstimateOfBoxesAndALyingCylinder) {
 // 4e. The hold rule: a 25 x 6 x 6 cm bar lying on the table with neighbours along both sides of
 // its middle 16 cm, so that the jaws fit only at its ends, 10 cm or more from its centre. As
 // dense as water (0.9 kg), its weight's torque there (> 0.88 N m) exceeds what the pads resist
-// (2 x 0.02 m x 15 N = 0.6 N m), and the grasps the rule leaves near the centre collide: no
+// (2 x 0.02 m x 10 N = 0.4 N m), and the grasps the rule leaves near the centre collide: no
 // grasp. A tenth as dense, or with the rule off, the ends are grasped.
 TEST(GraspPlanner, AHeavyBarIsNotGrippedFarFromItsCentre) {
   const Eigen::Vector3d c(0.55, 0.0, kTableZ + 0.03), size(0.25, 0.06, 0.06);

@@ -100,7 +100,7 @@ struct GripperModel {
   /// What the closed jaws can hold (the hold rule, GraspPlannerConfig::assumed_density_kg_m3):
   /// the force of each jaw on the object [N], the pads' Coulomb friction and their torsional
   /// friction, the torque a pad resists about its normal per newton of grip [m].
-  double grip_force_n = 15.0;
+  double grip_force_n = 10.0;
   double pad_friction = 1.2;
   double pad_torsional_friction_m = 0.02;
   /// z_G of the palm's back face, where the forearm starts [m].

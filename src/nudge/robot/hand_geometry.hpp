@@ -26,12 +26,12 @@ struct HandGeometry {
   /// Short wrist/forearm segment (visual only) from the palm back along -z.
   double forearm_radius_m = 0.028;
   double forearm_length_m = 0.30;
-  /// The grip: each jaw presses with up to this force on what it closed on (a force-limited
-  /// gripper, as industrial two-jaw grippers: 20-235 N for a Robotiq 2F-85; 15 N is at the weak
-  /// end; the simulated jaw servo reaches it on objects wider than 3 cm) [N]; the pads' Coulomb
+  /// The grip, for the planner's hold rule: the force each jaw presses with on what it closed on
+  /// [N] -- the simulated jaw servo (400 N/m towards closed, limited to 20 N) gives 10 N on a 5-cm
+  /// object, more on wider ones, so 10 N is what objects of 5 cm and more get; the pads' Coulomb
   /// friction (rubber on cardboard or plastic) and their torsional friction, torque per newton
   /// of grip about the pad normal [m].
-  double grip_force_n = 15.0;
+  double grip_force_n = 10.0;
   double pad_friction = 1.2;
   double pad_torsional_friction_m = 0.02;
 

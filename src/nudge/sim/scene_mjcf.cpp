@@ -59,7 +59,7 @@ void writeHand(std::ostringstream& x, const robot::HandGeometry& h) {
     const char* jaw_bits = j == 0 ? "contype=\"2\" conaffinity=\"1\"" : "contype=\"4\" conaffinity=\"1\"";
     x << "        <body name=\"" << name << "\" pos=\"0 0 0\">\n"
       << "          <joint name=\"jaw_" << name << "\" type=\"slide\" axis=\"0 " << s
-      << " 0\" range=\"0 " << 0.5 * h.max_width_m << "\" limited=\"true\" damping=\"20\" armature=\"0.05\"/>\n"
+      << " 0\" range=\"0 " << 0.5 * h.max_width_m << "\" limited=\"true\" damping=\"8\" armature=\"0.05\"/>\n"
       << "          <inertial pos=\"0 " << s * h.finger_half_m.y() << ' ' << h.finger_center_z_m
       << "\" mass=\"0.05\" diaginertia=\"2e-5 2e-5 1e-5\"/>\n"
       << "          <geom name=\"" << name << "_link\" type=\"box\" size=\"" << vec(h.finger_half_m)
@@ -180,8 +180,8 @@ std::string buildSceneMjcf(const MjcfInputs& in) {
     <position name="hand_yaw_servo" joint="hand_yaw" kp="200"/>
     <position name="hand_pitch_servo" joint="hand_pitch" kp="200"/>
     <position name="hand_roll_servo" joint="hand_roll" kp="200"/>
-    <position name="jaw_thumb_servo" joint="jaw_thumb" kp="1000" forcelimited="true" forcerange=")" << -in.hand.grip_force_n << ' ' << in.hand.grip_force_n << R"("/>
-    <position name="jaw_finger_servo" joint="jaw_finger" kp="1000" forcelimited="true" forcerange=")" << -in.hand.grip_force_n << ' ' << in.hand.grip_force_n << R"("/>
+    <position name="jaw_thumb_servo" joint="jaw_thumb" kp="400" forcelimited="true" forcerange="-20 20"/>
+    <position name="jaw_finger_servo" joint="jaw_finger" kp="400" forcelimited="true" forcerange="-20 20"/>
   </actuator>
   <sensor>
     <force name="wrist_force" site="wrist_ft"/>
