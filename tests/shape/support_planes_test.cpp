@@ -69,6 +69,33 @@ TEST(SupportPlanes, EmptyNeighbourhoodSaysWhy) {
   EXPECT_NE(r.message.find("neighbourhood"), std::string::npos) << r.message;
 }
 
+TEST(SupportPlanes, RatingOfOneGivenPlaneInClosedForm) {
+  // 20 points at z = 0, 1, ..., 19 cm; the plane z = 10 cm given unnormalized with its normal
+  // down (-2 z + 0.2 = 0). Turned up and normalized; the 10 points more than 6 mm under it
+  // (below_tolerance_m) are half the object; the 3 % quantile lies below it, so no gap.
+  std::vector<Eigen::Vector3f> column;
+  for (int i = 0; i < 20; ++i) column.emplace_back(0.0f, 0.0f, 0.01f * static_cast<float>(i));
+  const SupportPlaneConfig config;
+  SupportPlane s = rateSupportPlane(Plane{Eigen::Vector3d(0, 0, -2), 0.2}, column, kGravity, config);
+  EXPECT_NEAR((s.plane.normal - Eigen::Vector3d::UnitZ()).norm(), 0.0, 1e-12);
+  EXPECT_NEAR(s.plane.d, -0.1, 1e-12);
+  EXPECT_NEAR(s.tilt_deg, 0.0, 1e-9);
+  EXPECT_NEAR(s.below_fraction, 0.5, 1e-12);
+  EXPECT_NEAR(s.gap_m, 0.0, 1e-12);
+  EXPECT_NEAR(s.rating, config.below_weight * 0.5, 1e-9);
+  EXPECT_EQ(s.num_inliers, 0);
+  // 5 cm under the column, tilted 10 deg about y: the tilt and the gap of the lowest point (at
+  // the origin, on the plane's axis) enter the rating.
+  const double a = 10.0 * M_PI / 180.0;
+  s = rateSupportPlane(Plane{Eigen::Vector3d(std::sin(a), 0, std::cos(a)), 0.05}, column, kGravity, config);
+  EXPECT_NEAR(s.tilt_deg, 10.0, 1e-9);
+  EXPECT_NEAR(s.below_fraction, 0.0, 1e-12);
+  EXPECT_NEAR(s.gap_m, 0.05, 1e-6);
+  EXPECT_NEAR(s.rating, config.tilt_weight_per_rad * a + config.gap_weight_per_m * 0.05, 1e-6);
+  EXPECT_THROW(rateSupportPlane(Plane{Eigen::Vector3d::Zero(), 0.0}, column, kGravity), Error);
+  EXPECT_THROW(rateSupportPlane(Plane{Eigen::Vector3d::UnitZ(), 0.0}, {}, kGravity), Error);
+}
+
 TEST(StandingSurface, TheTableNotTheBoxTopBesideTheObjectNorTheFloor) {
   const std::vector<Eigen::Vector3f> can = cylinderSeen(0.5, 0.0, 0.03, 0.76, 0.86);
   // The box top (0.80) is under the can's top but the can reaches 4 cm below it.

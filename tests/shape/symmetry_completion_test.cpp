@@ -236,6 +236,46 @@ TEST(SymmetryCompletion, NoBottomUnderAMugsHandle) {
   EXPECT_LT(farthest, radius + 0.006);
 }
 
+TEST(SymmetryCompletion, AGivenSupportPlaneReplacesTheSearch) {
+  // The 8 x 6 x 12 cm box on the table z = 0, with a decoy: a 3-cm slab beside it whose top is a
+  // larger plane than the visible table around the box.
+  const Eigen::Vector3d lo(0.01, -0.03, 0.0), hi(0.09, 0.03, 0.12);
+  const Scene scene = makeScene({Shape::box(lo, hi), Shape::box({-0.20, -0.15, 0.0}, {-0.01, 0.15, 0.03})}, 0, 0.001);
+  // The table given with its normal pointing down: one plane, turned up, and the box completes
+  // to its dimensions on it whatever the search would have preferred.
+  CompletionInput on_table = scene.input;
+  on_table.support_R = Plane{-Eigen::Vector3d::UnitZ(), 0.0};
+  CompletionResult r = completeShape(on_table);
+  ASSERT_EQ(r.status, CompletionStatus::kCompleted) << r.message;
+  ASSERT_EQ(r.support.planes.size(), 1u);
+  EXPECT_EQ(r.symmetry.support_index, 0);
+  EXPECT_NEAR(r.support.planes[0].plane.normal.z(), 1.0, 1e-12);
+  EXPECT_NEAR(r.support.planes[0].plane.d, 0.0, 1e-12);
+  EXPECT_NEAR(r.support.planes[0].tilt_deg, 0.0, 1e-6);
+  EXPECT_LT(r.support.planes[0].below_fraction, 0.01);
+  EXPECT_GT(r.num_bottom, 50);
+  EXPECT_NEAR(extent(r.points_R, 0), hi.x() - lo.x(), 0.010);
+  EXPECT_NEAR(extent(r.points_R, 1), hi.y() - lo.y(), 0.010);
+  EXPECT_NEAR(extent(r.points_R, 2), hi.z() - lo.z(), 0.010);
+  // A plane 3 cm under the box (it stands on something the camera cannot see): the unseen gap
+  // is closed down to it and the bottom lies on it, 3 cm lower than on the table.
+  CompletionInput lower = scene.input;
+  lower.support_R = Plane{Eigen::Vector3d::UnitZ(), 0.03};
+  r = completeShape(lower);
+  ASSERT_EQ(r.status, CompletionStatus::kCompleted) << r.message;
+  ASSERT_EQ(r.support.planes.size(), 1u);
+  EXPECT_GT(r.support.planes[0].gap_m, 0.029);  // the lowest seen points are a few mm up
+  EXPECT_LT(r.support.planes[0].gap_m, 0.04);
+  float lowest = std::numeric_limits<float>::max();
+  for (const auto& p : r.points_R) lowest = std::min(lowest, p.z());
+  EXPECT_NEAR(lowest, -0.03, 0.004);
+  EXPECT_NEAR(extent(r.points_R, 2), hi.z() - lo.z() + 0.03, 0.010);
+  // A plane without a normal is an error.
+  CompletionInput broken = scene.input;
+  broken.support_R = Plane{Eigen::Vector3d::Zero(), 0.0};
+  EXPECT_THROW(completeShape(broken), Error);
+}
+
 TEST(SymmetryCompletion, BadInputGivesAStatusOrAnError) {
   const Eigen::Vector3d lo(0.01, -0.03, 0.0), hi(0.09, 0.03, 0.12);
   const Scene scene = makeScene({Shape::box(lo, hi)}, 0);

@@ -44,6 +44,35 @@ std::string SupportPlaneConfig::validate() const {
   return s;
 }
 
+SupportPlane rateSupportPlane(const Plane& plane, const std::vector<Eigen::Vector3f>& object_W,
+                              const Eigen::Vector3d& gravity_W, const SupportPlaneConfig& config) {
+  NUDGE_CHECK(!object_W.empty(), "rateSupportPlane: the object has no points");
+  NUDGE_CHECK(gravity_W.allFinite() && gravity_W.norm() > 1e-9,
+              "rateSupportPlane: gravity must be a finite non-zero vector");
+  const double norm = plane.normal.norm();
+  NUDGE_CHECK(norm > 1e-9 && plane.normal.allFinite() && std::isfinite(plane.d),
+              "rateSupportPlane: the plane needs a finite non-zero normal and a finite offset");
+  const Eigen::Vector3d up = -gravity_W.normalized();
+  SupportPlane s;
+  s.plane = Plane{plane.normal / norm, plane.d / norm};
+  if (s.plane.normal.dot(up) < 0.0) s.plane = Plane{-s.plane.normal, -s.plane.d};
+  s.tilt_deg = std::acos(std::clamp(s.plane.normal.dot(up), -1.0, 1.0)) * 180.0 / M_PI;
+  std::vector<double> heights(object_W.size());
+  int below = 0;
+  for (std::size_t i = 0; i < object_W.size(); ++i) {
+    heights[i] = s.plane.signedDistance(object_W[i].cast<double>());
+    if (heights[i] < -config.below_tolerance_m) ++below;
+  }
+  s.below_fraction = static_cast<double>(below) / static_cast<double>(object_W.size());
+  const auto nth = heights.begin() + static_cast<std::ptrdiff_t>(
+                                         config.gap_quantile * static_cast<double>(heights.size() - 1));
+  std::nth_element(heights.begin(), nth, heights.end());
+  s.gap_m = std::max(0.0, *nth);
+  s.rating = config.tilt_weight_per_rad * s.tilt_deg * M_PI / 180.0 +
+             config.below_weight * s.below_fraction + config.gap_weight_per_m * s.gap_m;
+  return s;
+}
+
 SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_W,
                                      const std::vector<Eigen::Vector3f>& scene_W,
                                      const Eigen::Vector3d& gravity_W,
@@ -53,7 +82,6 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
   NUDGE_CHECK(!object_W.empty(), "findSupportPlanes: the object has no points");
   NUDGE_CHECK(gravity_W.allFinite() && gravity_W.norm() > 1e-9,
               "findSupportPlanes: gravity must be a finite non-zero vector");
-  const Eigen::Vector3d up = -gravity_W.normalized();
 
   SupportPlaneResult result;
   // Object centre and radius r_obj. The largest distance from the centroid stands in for half
@@ -121,31 +149,10 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
   result.planes_found = static_cast<int>(planes.planes.size());
 
   // Rating (§4.1.1): tilt to gravity, share of object points below, and (ours) the gap.
-  const double cos_max_tilt = std::cos(config.max_tilt_deg * M_PI / 180.0);
-  std::vector<double> heights(object_W.size());
   for (const ExtractedPlane& extracted : planes.planes) {
-    SupportPlane s;
-    s.plane = extracted.plane;
-    if (s.plane.normal.dot(up) < 0.0) {
-      s.plane.normal = -s.plane.normal;
-      s.plane.d = -s.plane.d;
-    }
-    const double cos_tilt = std::clamp(s.plane.normal.dot(up), -1.0, 1.0);
-    if (cos_tilt < cos_max_tilt) continue;
+    SupportPlane s = rateSupportPlane(extracted.plane, object_W, gravity_W, config);
+    if (s.tilt_deg > config.max_tilt_deg) continue;
     s.num_inliers = static_cast<int>(extracted.inliers.size());
-    s.tilt_deg = std::acos(cos_tilt) * 180.0 / M_PI;
-    int below = 0;
-    for (std::size_t i = 0; i < object_W.size(); ++i) {
-      heights[i] = s.plane.signedDistance(object_W[i].cast<double>());
-      if (heights[i] < -config.below_tolerance_m) ++below;
-    }
-    s.below_fraction = static_cast<double>(below) / static_cast<double>(object_W.size());
-    auto nth = heights.begin() + static_cast<std::ptrdiff_t>(
-                                     config.gap_quantile * static_cast<double>(heights.size() - 1));
-    std::nth_element(heights.begin(), nth, heights.end());
-    s.gap_m = std::max(0.0, *nth);
-    s.rating = config.tilt_weight_per_rad * s.tilt_deg * M_PI / 180.0 +
-               config.below_weight * s.below_fraction + config.gap_weight_per_m * s.gap_m;
     result.planes.push_back(s);
   }
   std::stable_sort(result.planes.begin(), result.planes.end(),

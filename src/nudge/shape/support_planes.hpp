@@ -91,6 +91,13 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
                                      const Eigen::Vector3d& gravity_W,
                                      const SupportPlaneConfig& config = {});
 
+/// One plane rated as findSupportPlanes() rates each of its planes (tilt to gravity, share of
+/// the object's points below it, gap under the object; num_inliers 0), its normal turned against
+/// gravity. Throws nudge::Error for an empty object, a zero gravity vector or a plane without a
+/// finite non-zero normal.
+SupportPlane rateSupportPlane(const Plane& plane, const std::vector<Eigen::Vector3f>& object_W,
+                              const Eigen::Vector3d& gravity_W, const SupportPlaneConfig& config = {});
+
 /// Options of standingSurface().
 struct StandingSurfaceConfig {
   /// Planes tilted more than this from horizontal are not considered [deg]: a table is level to

@@ -505,7 +505,11 @@ CompletionResult completeShape(const CompletionInput& input,
 
   // 1. Support planes (§4.1.1).
   auto t0 = Clock::now();
-  result.support = findSupportPlanes(points, input.scene_R, input.gravity_R, config.support);
+  if (input.support_R) {
+    result.support.planes = {rateSupportPlane(*input.support_R, points, input.gravity_R, config.support)};
+  } else {
+    result.support = findSupportPlanes(points, input.scene_R, input.gravity_R, config.support);
+  }
   result.ms.support = msSince(t0);
   if (result.support.planes.empty())
     return finish(CompletionStatus::kNoSupportPlane, result.support.message);

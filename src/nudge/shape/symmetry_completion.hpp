@@ -5,7 +5,8 @@
 // the support plane, so that a grasp planner gets a shape as complete as possible.
 //
 // Steps (each timed in CompletionResult::ms):
-// 1. Support planes (§4.1.1, support_planes.hpp): the best 10 planes near the object.
+// 1. Support planes (§4.1.1, support_planes.hpp): the best 10 planes near the object, or the one
+//    the caller gives (CompletionInput::support_R).
 // 2. Symmetry plane candidates (§4.1.2): perpendicular to each support plane; the first contains
 //    the support normal and the principal axis of the projected object more orthogonal to the view
 //    direction; shifted along the projected view axis between the 0.1 and 0.9 quantiles of the
@@ -46,6 +47,7 @@
 #include <Eigen/Geometry>
 #include <cstdint>
 #include <opencv2/core/mat.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -85,6 +87,13 @@ struct CompletionInput {
   /// points may be included, they are removed), for the support planes.
   std::vector<Eigen::Vector3f> scene_R;
   Eigen::Vector3d gravity_R{0.0, 0.0, -1.0};  ///< direction of gravity in R (any length)
+  /// The surface the object stands on, if the caller knows it better than §4.1.1's search can
+  /// (a robot that found the plane under the object, robot/pipeline.hpp): the search is then
+  /// skipped and the symmetry planes are sought over this plane alone. Its normal may point
+  /// either way (it is turned against gravity). In a heap the search's best plane, chosen for the
+  /// symmetry it allows, is often a neighbour's face through the object or its top beside it,
+  /// and the mirrored points, sides and bottom then follow that plane instead of the table.
+  std::optional<Plane> support_R;
 };
 
 /// Options of completeShape(). Defaults are the thesis's unless the comment says otherwise.
