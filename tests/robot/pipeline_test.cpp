@@ -112,6 +112,8 @@ TEST(PipelineConfig, ValidateNamesTheField) {
   EXPECT_NE(invalid([](auto& c) { c.grasp_standing.max_tilt_deg = 0; }).find("grasp_standing."),
             std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.max_objects = 0; }).find("max_objects"), std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.mesh_vertex_max_distance_m = 0; }).find("mesh_vertex_max_distance_m"),
+            std::string::npos);
 }
 
 // A heap of 8 YCB objects: pushed, segmented, completed, planned on, grasped and lifted by the

@@ -41,6 +41,47 @@ std::optional<Plane> dominantPlaneOf(const RgbdFrame& frame, const HeightFilterC
   return plane;
 }
 
+/// The surface the object stands on in `frame` (PipelineConfig::grasp_standing): of the planes
+/// around `object_W` in `scene_W` (the frame's cloud; findSupportPlanes) and the frame's dominant
+/// plane, the highest near-horizontal one under `seen_W`, its normal up; `source` names which.
+std::optional<Plane> standingSurfaceIn(const RgbdFrame& frame,
+                                       const std::vector<Eigen::Vector3f>& scene_W,
+                                       const std::vector<Eigen::Vector3f>& object_W,
+                                       const std::vector<Eigen::Vector3f>& seen_W,
+                                       const PipelineConfig& config, const char** source) {
+  if (object_W.empty() || seen_W.empty()) return std::nullopt;
+  const Eigen::Vector3d gravity_W = -Eigen::Vector3d::UnitZ();
+  std::vector<Plane> candidates;
+  for (const SupportPlane& s : findSupportPlanes(object_W, scene_W, gravity_W, config.grasp_planes).planes)
+    candidates.push_back(s.plane);
+  const std::optional<Plane> dominant = dominantPlaneOf(frame, config.grasp_table);
+  if (dominant) candidates.push_back(*dominant);
+  const int k = standingSurface(candidates, seen_W, gravity_W, config.grasp_standing);
+  if (k < 0) return std::nullopt;
+  Plane plane = candidates[static_cast<std::size_t>(k)];
+  if (plane.normal.z() < 0.0) plane = Plane{-plane.normal, -plane.d};
+  *source = dominant && k + 1 == static_cast<int>(candidates.size()) ? "the frame's dominant plane"
+                                                                       : "the plane under the object";
+  return plane;
+}
+
+/// The vertices of `mesh` (with its normals) within max_distance_m of some of `points`: a
+/// Poisson surface also closes what the points leave open, far from any of them.
+PointCloud meshVerticesNear(const TriangleMesh& mesh, const std::vector<Eigen::Vector3f>& points,
+                            double max_distance_m) {
+  PointCloud out;
+  if (points.empty() || mesh.normals.size() != mesh.vertices.size()) return out;
+  const KdTree3f tree(points);
+  const float max2 = static_cast<float>(max_distance_m * max_distance_m);
+  out.reserve(mesh.vertices.size(), true);
+  for (std::size_t i = 0; i < mesh.vertices.size(); ++i) {
+    const Eigen::Vector3f v = mesh.vertices[i].cast<float>();
+    if (v.allFinite() && tree.nearest(v).sq_dist <= max2)
+      out.push_back(v, mesh.normals[i].cast<float>(), Rgb8::Zero(), PointCloud::noPixel());
+  }
+  return out;
+}
+
 }  // namespace
 
 const char* toString(PipelineStage stage) {
@@ -75,6 +116,8 @@ std::string PipelineConfig::validate() const {
     e << "look_settle_s = " << look_settle_s << " must be in [0, 10]";
   else if (!(max_objects >= 1 && max_objects <= 10))
     e << "max_objects = " << max_objects << " must be in [1, 10]";
+  else if (!(mesh_vertex_max_distance_m > 0.0 && mesh_vertex_max_distance_m <= 0.1))
+    e << "mesh_vertex_max_distance_m = " << mesh_vertex_max_distance_m << " must be in (0, 0.1]";
   return e.str();
 }
 
@@ -183,6 +226,15 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   // 3. Shape completion and 4. its mesh.
   t0 = Clock::now();
   out.completion_input = completionInputFromEpisode(out.episode, config.fuse_push_views);
+  const char* completion_support = "its own support plane search";
+  if (config.complete_on_standing_surface) {
+    const char* source = "";
+    out.completion_input.support_R = standingSurfaceIn(
+        out.episode.pushes.back().after, out.completion_input.scene_R,
+        out.episode.segmentation.confirmed().points_W, out.episode.segmentation.points.points_W,
+        config, &source);
+    if (out.completion_input.support_R) completion_support = source;
+  }
   out.completion = completeShape(out.completion_input, config.completion);
   {
     std::ostringstream m;
@@ -190,7 +242,7 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
       m << out.completion.points_R.size() << " points from " << out.completion_input.views.size()
         << " view(s): " << out.completion.num_original << " seen, " << out.completion.num_mirrored
         << " mirrored, " << out.completion.num_side << " sides, " << out.completion.num_bottom
-        << " bottom";
+        << " bottom; on " << completion_support;
     else
       m << toString(out.completion.status) << ": " << out.completion.message;
     if (!finish(PipelineStage::kComplete, t0,
@@ -210,54 +262,90 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   robot.lookAt(center);
   robot.wait(config.look_settle_s);
   out.grasp_frame = camera.capture();
-  const char* support_source = "no support plane";
-  {
-    CloudConfig cc;
-    cc.pixel_stride = 2;
-    const OrganizedCloud organized = makeOrganizedCloud(out.grasp_frame, cc);
-    const KdTree3f object_tree(out.completion.points_R);
+  CloudConfig grasp_cloud;
+  grasp_cloud.pixel_stride = 2;
+  const OrganizedCloud organized = makeOrganizedCloud(out.grasp_frame, grasp_cloud);
+  // Plans on `object_W` (of `completion`) against the grasp frame: the frame's points away from
+  // the completion are the obstacles, above the surface the object stands on in this frame.
+  const auto planOn = [&](const CompletionResult& completion, PointCloud object_W,
+                          grasp::GraspInput& input, std::string& support_source) {
+    const KdTree3f object_tree(completion.points_R);
     std::vector<int> keep;
     keep.reserve(organized.cloud.size());
     const float clearance2 = static_cast<float>(config.object_clearance_m * config.object_clearance_m);
     for (int i = 0; i < static_cast<int>(organized.cloud.size()); ++i)
       if (object_tree.nearest(organized.cloud.points_W[i]).sq_dist > clearance2) keep.push_back(i);
-    out.grasp_input.scene_W = organized.cloud.subset(keep);
-
-    // The surface the object stands on, from this frame (PipelineConfig::grasp_standing).
-    const Eigen::Vector3d gravity_W = -Eigen::Vector3d::UnitZ();
-    std::vector<Plane> candidates;
-    for (const SupportPlane& s : findSupportPlanes(out.completion.points_R, organized.cloud.points_W,
-                                                   gravity_W, config.grasp_planes)
-                                     .planes)
-      candidates.push_back(s.plane);
-    const std::optional<Plane> dominant = dominantPlaneOf(out.grasp_frame, config.grasp_table);
-    if (dominant) candidates.push_back(*dominant);
-    const std::vector<Eigen::Vector3f>& seen = out.episode.segmentation.points.points_W;
-    const int k = seen.empty() ? -1 : standingSurface(candidates, seen, gravity_W, config.grasp_standing);
-    if (k >= 0) {
-      Plane plane = candidates[static_cast<std::size_t>(k)];
-      if (plane.normal.z() < 0.0) plane = Plane{-plane.normal, -plane.d};
-      out.grasp_input.support_W = plane;
-      support_source = dominant && k + 1 == static_cast<int>(candidates.size())
-                           ? "above the frame's dominant plane"
-                           : "above the plane under the object";
-    } else if (out.completion.symmetry.support_index >= 0) {
-      out.grasp_input.support_W =
-          out.completion.support.planes[static_cast<std::size_t>(out.completion.symmetry.support_index)]
-              .plane;
+    input.scene_W = organized.cloud.subset(keep);
+    const char* source = "";
+    input.support_W = standingSurfaceIn(out.grasp_frame, organized.cloud.points_W, completion.points_R,
+                                        out.episode.segmentation.points.points_W, config, &source);
+    if (input.support_W) {
+      support_source = std::string("above ") + source;
+    } else if (completion.symmetry.support_index >= 0) {
+      input.support_W =
+          completion.support.planes[static_cast<std::size_t>(completion.symmetry.support_index)].plane;
       support_source = "above the completion's support plane (no plane under the object in the frame)";
+    } else {
+      support_source = "without a support plane";
     }
-  }
-  out.grasp_input.object_W = PointCloud::fromPoints(out.completion.points_R);
-  out.grasp_input.robot_W = out.grasp_frame.X_WC.translation();
+    input.object_W = std::move(object_W);
+    input.robot_W = out.grasp_frame.X_WC.translation();
+    return grasp::planGrasps(input, out.gripper, config.planner);
+  };
   out.gripper = toGripperModel(hand);
-  out.plan = grasp::planGrasps(out.grasp_input, out.gripper, config.planner);
+  std::string support_source;
+  out.plan = planOn(out.completion, PointCloud::fromPoints(out.completion.points_R), out.grasp_input,
+                    support_source);
+  // PipelineConfig::plan_alternatives: the completion's mesh, the completion from the last view
+  // alone, the completion over its own support plane; the first that plans is kept.
+  std::string alternative;
+  for (int a = 0; a < 3 && config.plan_alternatives &&
+                  out.plan.status == grasp::GraspPlanStatus::kNoCandidate;
+       ++a) {
+    CompletionInput input;
+    CompletionResult completion;
+    PointCloud object_W;
+    if (a == 0) {
+      object_W = meshVerticesNear(out.mesh.mesh, out.completion.points_R, config.mesh_vertex_max_distance_m);
+      if (object_W.size() < 10) continue;
+    } else {
+      input = out.completion_input;
+      if (a == 1 && input.views.size() > 1) {
+        input.views.resize(1);
+      } else if (a == 2 && input.support_R) {
+        input.support_R.reset();
+      } else {
+        continue;
+      }
+      completion = completeShape(input, config.completion);
+      if (completion.status != CompletionStatus::kCompleted) continue;
+      object_W = PointCloud::fromPoints(completion.points_R);
+    }
+    grasp::GraspInput grasp_input;
+    std::string source;
+    grasp::GraspPlan plan = planOn(a == 0 ? out.completion : completion, std::move(object_W),
+                                   grasp_input, source);
+    if (plan.status != grasp::GraspPlanStatus::kPlanned) continue;
+    alternative = std::string(a == 0   ? "on the completion's mesh"
+                              : a == 1 ? "on the completion from the last view alone"
+                                       : "on the completion over its own support plane") +
+                  " (the completed points had none: " + out.plan.message + ")";
+    if (a > 0) {
+      out.completion_input = std::move(input);
+      out.completion = std::move(completion);
+      out.mesh = shape::meshFromPoints(out.completion.points_R, {}, config.mesh);
+    }
+    out.grasp_input = std::move(grasp_input);
+    out.plan = std::move(plan);
+    support_source = std::move(source);
+  }
   {
     std::ostringstream m;
     if (out.plan.status == grasp::GraspPlanStatus::kPlanned) {
       const grasp::GraspCandidate& b = out.plan.best();
       m << out.plan.candidates.size() << " candidates " << support_source << "; best score "
         << b.score << ", width " << 1000.0 * b.width_m << " mm, tilt " << b.tilt_deg << " deg";
+      if (!alternative.empty()) m << "; " << alternative;
     } else {
       m << out.plan.message << " (" << support_source << ")";
     }

@@ -51,6 +51,24 @@ struct PipelineConfig {
     return c;
   }();
   SymmetryCompletionConfig completion;    ///< ch. 4
+  /// Completes the object over the surface it stands on in the last push's frame (the planes
+  /// below, grasp_standing; CompletionInput::support_R) instead of §4.1.1's own choice among the
+  /// planes near it, which in a heap is often a neighbour's top or tilted face: the mirrored
+  /// points, sides and bottom then follow that plane, and the completed object floats above the
+  /// table or reaches through it. The completion searches itself when no plane qualifies.
+  bool complete_on_standing_surface = true;
+  /// When the completed points give no grasp, the planner tries, in this order, the vertices of
+  /// the completion's mesh near its points (with the mesh's normals: the Poisson surface averages
+  /// the layers that fused views leave where an estimated motion is a few millimetres off, which
+  /// tilt the points' own normals out of the friction cone), the completion from the last push's
+  /// view alone (a view a centimetre off, or of an object a push toppled, spoils the fused one),
+  /// and the completion over its own support plane; the first that plans is kept
+  /// (ObjectAttempt::completion and the mesh follow it) and the plan stage names it. Offline on
+  /// 8 attempts of YCB heaps 13-20 whose completed points had no grasp, the mesh planned 4, the
+  /// last view alone 2 of those, the completion's own support plane none.
+  bool plan_alternatives = true;
+  /// Mesh vertices farther than this from every completed point are not planned on [m].
+  double mesh_vertex_max_distance_m = 0.01;
   bool fuse_push_views = true;            ///< §6.2.3: complete from the views of all pushes
   shape::MeshConfig mesh;                 ///< §4.3 (Poisson by default)
   grasp::GraspPlannerConfig planner;
