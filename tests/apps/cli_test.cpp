@@ -48,6 +48,9 @@ TEST(Cli, RuntimeErrorsPrintOneLineNamingTheCulprit) {
       {"scene --count 0 --out " + out.string(), "count 0"},
       {"scene --count 5000 --out " + out.string(), "count 5000"},
       {"scene --objects /nonexistent/set --out " + out.string(), "/nonexistent/set"},
+      // A missing object set is the user's error, not ten failed scenes.
+      {"eval pipeline --scenes 2 --objects /nonexistent/set --json " + (out / "p.json").string(),
+       "/nonexistent/set"},
       {"scene --objects " + nudge::test::ycbDir().string() + " --count 1 --out /proc/forbidden", "/proc/forbidden"},
   };
   for (const Case& c : cases) {
@@ -57,6 +60,7 @@ TEST(Cli, RuntimeErrorsPrintOneLineNamingTheCulprit) {
     EXPECT_EQ(errorLines(r.out), 1) << r.out;
     EXPECT_NE(r.out.find(c.needle), std::string::npos) << r.out;
     EXPECT_FALSE(fs::exists(out / "scene.json"));
+    EXPECT_FALSE(fs::exists(out / "p.json"));
   }
 }
 

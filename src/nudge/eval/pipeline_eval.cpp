@@ -8,6 +8,7 @@
 #include "nudge/core/json_io.hpp"
 #include "nudge/core/triangle_mesh.hpp"
 #include "nudge/eval/segmentation_metrics.hpp"
+#include "nudge/sim/object_set.hpp"
 #include "nudge/sim/sim_robot.hpp"
 
 namespace nudge::eval {
@@ -155,6 +156,9 @@ std::string PipelineEvalConfig::validate() const {
 PipelineEvalResult evaluatePipeline(const PipelineEvalConfig& config,
                                     const PipelineEvalProgress& progress) {
   if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineEvalConfig: ", e);
+  // A missing or broken object set is the user's input, not a world that failed: it ends the
+  // evaluation with its one-line error before the first scene.
+  if (!config.objects_dir.empty()) sim::loadObjectSet(config.objects_dir);
   PipelineEvalResult out;
   std::map<std::string, int> reached;
   double total_seconds = 0;
