@@ -114,6 +114,33 @@ TEST(PipelineConfig, ValidateNamesTheField) {
   EXPECT_NE(invalid([](auto& c) { c.max_objects = 0; }).find("max_objects"), std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.mesh_vertex_max_distance_m = 0; }).find("mesh_vertex_max_distance_m"),
             std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.max_grasp_candidates = 0; }).find("max_grasp_candidates"),
+            std::string::npos);
+}
+
+TEST(DistinctGrasps, ApproachClosingAxisOrCentreApart) {
+  grasp::GraspCandidate a;
+  a.X_WG.linear() = Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX()).toRotationMatrix();  // top-down
+  a.X_WG.translation() = Eigen::Vector3d(0.5, 0.0, 0.8);
+  auto turned = [&](const Eigen::Vector3d& axis, double deg) {
+    grasp::GraspCandidate b = a;
+    b.X_WG.linear() = a.X_WG.linear() * Eigen::AngleAxisd(deg * M_PI / 180.0, axis).toRotationMatrix();
+    return b;
+  };
+  EXPECT_FALSE(robot::distinctGrasps(a, a, 30.0, 0.03));
+  // About z_G (the approach): the closing axis turns.
+  EXPECT_FALSE(robot::distinctGrasps(a, turned(Eigen::Vector3d::UnitZ(), 25.0), 30.0, 0.03));
+  EXPECT_TRUE(robot::distinctGrasps(a, turned(Eigen::Vector3d::UnitZ(), 35.0), 30.0, 0.03));
+  // 180 deg about z_G is the same grasp with the jaws swapped.
+  EXPECT_FALSE(robot::distinctGrasps(a, turned(Eigen::Vector3d::UnitZ(), 180.0), 30.0, 0.03));
+  // About y_G (the closing axis): the approach tilts.
+  EXPECT_FALSE(robot::distinctGrasps(a, turned(Eigen::Vector3d::UnitY(), 25.0), 30.0, 0.03));
+  EXPECT_TRUE(robot::distinctGrasps(a, turned(Eigen::Vector3d::UnitY(), 35.0), 30.0, 0.03));
+  grasp::GraspCandidate moved = a;
+  moved.X_WG.translation().x() += 0.025;
+  EXPECT_FALSE(robot::distinctGrasps(a, moved, 30.0, 0.03));
+  moved.X_WG.translation().x() += 0.01;
+  EXPECT_TRUE(robot::distinctGrasps(a, moved, 30.0, 0.03));
 }
 
 // A heap of 8 YCB objects: pushed, segmented, completed, planned on, grasped and lifted by the

@@ -1,6 +1,8 @@
 #include "nudge/robot/pipeline.hpp"
 
+#include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <sstream>
 #include <utility>
 
@@ -116,6 +118,12 @@ std::string PipelineConfig::validate() const {
     e << "look_settle_s = " << look_settle_s << " must be in [0, 10]";
   else if (!(max_objects >= 1 && max_objects <= 10))
     e << "max_objects = " << max_objects << " must be in [1, 10]";
+  else if (!(max_grasp_candidates >= 1 && max_grasp_candidates <= 20))
+    e << "max_grasp_candidates = " << max_grasp_candidates << " must be in [1, 20]";
+  else if (!(distinct_grasp_angle_deg >= 0.0 && distinct_grasp_angle_deg <= 90.0))
+    e << "distinct_grasp_angle_deg = " << distinct_grasp_angle_deg << " must be in [0, 90]";
+  else if (!(distinct_grasp_distance_m >= 0.0 && std::isfinite(distinct_grasp_distance_m)))
+    e << "distinct_grasp_distance_m = " << distinct_grasp_distance_m << " must be >= 0";
   else if (!(mesh_vertex_max_distance_m > 0.0 && mesh_vertex_max_distance_m <= 0.1))
     e << "mesh_vertex_max_distance_m = " << mesh_vertex_max_distance_m << " must be in (0, 0.1]";
   return e.str();
@@ -354,17 +362,34 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
       return out;
   }
 
-  // 6. The reactive grasp and the lift.
+  // 6. The reactive grasp and the lift; after a grasp that never held the object (corrected
+  // until the executor gave up, or closed beside it), the next candidate that differs from every
+  // one tried (PipelineConfig::max_grasp_candidates).
   t0 = Clock::now();
-  const GraspTarget target = GraspTarget::fromCandidate(
-      out.plan.best(), out.grasp_input.object_W.points_W, out.gripper);
-  out.grasp = executeGrasp(robot, camera, hand, target, config.executor, config.monitor);
+  std::vector<const grasp::GraspCandidate*> tried;
+  std::string earlier;
+  for (const grasp::GraspCandidate& c : out.plan.candidates) {
+    if (static_cast<int>(tried.size()) >= config.max_grasp_candidates) break;
+    if (!std::all_of(tried.begin(), tried.end(), [&](const grasp::GraspCandidate* t) {
+          return distinctGrasps(*t, c, config.distinct_grasp_angle_deg, config.distinct_grasp_distance_m);
+        }))
+      continue;
+    if (!tried.empty())
+      earlier += std::string(earlier.empty() ? "" : ", ") + toString(out.grasp.outcome);
+    tried.push_back(&c);
+    const GraspTarget target = GraspTarget::fromCandidate(c, out.grasp_input.object_W.points_W, out.gripper);
+    out.grasp = executeGrasp(robot, camera, hand, target, config.executor, config.monitor);
+    using Outcome = GraspExecutionResult::Outcome;
+    if (out.grasp.outcome != Outcome::kGaveUp && out.grasp.outcome != Outcome::kClosedOnNothing) break;
+  }
+  out.grasp_candidates_tried = static_cast<int>(tried.size());
   out.lift_frame = camera.capture();
   out.lifted = out.grasp.held();
   {
     std::ostringstream m;
     m << toString(out.grasp.outcome) << " after " << out.grasp.corrections << " correction(s), "
       << out.grasp.collisions.size() << " collision(s): " << out.grasp.message;
+    if (tried.size() > 1) m << " (candidate " << tried.size() << " tried; before: " << earlier << ")";
     finish(PipelineStage::kGrasp, t0, out.lifted, m.str());
   }
   if (out.lifted) {
@@ -376,6 +401,15 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
 }
 
 }  // namespace
+
+bool distinctGrasps(const grasp::GraspCandidate& a, const grasp::GraspCandidate& b, double angle_deg,
+                    double distance_m) {
+  const double cos_max = std::cos(angle_deg * M_PI / 180.0);
+  const Eigen::Matrix3d& Ra = a.X_WG.linear();
+  const Eigen::Matrix3d& Rb = b.X_WG.linear();
+  return Ra.col(2).dot(Rb.col(2)) < cos_max || std::abs(Ra.col(1).dot(Rb.col(1))) < cos_max ||
+         (a.X_WG.translation() - b.X_WG.translation()).norm() > distance_m;
+}
 
 PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& hand,
                            const PipelineConfig& config, const PushObserver& push_observer,

@@ -97,6 +97,16 @@ struct PipelineConfig {
     return c;
   }();
   CollisionMonitorConfig monitor;
+  /// Grasp candidates executed at most: when the executor gives up (max_corrections reached)
+  /// or closes the jaws beside the object, the hand has touched the object at most with its stop
+  /// force, and the next planned candidate that differs from every one tried (approach or
+  /// closing axis more than distinct_grasp_angle_deg apart, or centre more than
+  /// distinct_grasp_distance_m) is executed. Of 74 attempts on 30 YCB heaps at 0840f8c, 17 gave
+  /// up after 5 corrections (mostly real contacts of a pad with a rim 1 cm wider than the
+  /// completion, the mug and the master chef can) and 8 closed beside the object.
+  int max_grasp_candidates = 3;
+  double distinct_grasp_angle_deg = 30.0;
+  double distinct_grasp_distance_m = 0.03;
   /// Objects tried at most: when an attempt ends without a lift (no segmentation, no grasp, the
   /// grasp failed), the next one starts a new episode on the current scene, excluding the objects
   /// tried before (EpisodeConfig::excluded_W). 3: in 20 YCB heaps 3, 7 and 9 scenes lifted an
@@ -127,7 +137,8 @@ struct ObjectAttempt {
   RgbdFrame grasp_frame;           ///< the frame the grasp was planned in (head on the object)
   grasp::GraspInput grasp_input;
   grasp::GraspPlan plan;
-  GraspExecutionResult grasp;
+  GraspExecutionResult grasp;      ///< of the last candidate executed
+  int grasp_candidates_tried = 0;  ///< candidates executed (PipelineConfig::max_grasp_candidates)
   RgbdFrame lift_frame;            ///< the frame after the lift
   bool lifted = false;             ///< the robot's own test: the jaws still hold it after the hold
   std::string message;             ///< one line: the outcome
@@ -161,6 +172,12 @@ CompletionInput completionInputFromEpisode(const EpisodeResult& episode, bool fu
 /// The object model (§3.5) of an episode's segmentation: one view per push, the selected
 /// hypothesis's confirmed points and its motion.
 ObjectModel objectModelFromEpisode(const EpisodeResult& episode, const std::string& name);
+
+/// Two grasps differ when their approach directions (z_G) or their closing axes (y_G, either
+/// sign: the gripper is symmetric) are more than angle_deg apart, or their centres more than
+/// distance_m (PipelineConfig::max_grasp_candidates).
+bool distinctGrasps(const grasp::GraspCandidate& a, const grasp::GraspCandidate& b, double angle_deg,
+                    double distance_m);
 
 /// Runs the pipeline (header comment) with `robot` and `camera`; `hand` is the robot's hand.
 /// Throws nudge::Error only for an invalid config.
