@@ -43,20 +43,20 @@ std::optional<Plane> dominantPlaneOf(const RgbdFrame& frame, const HeightFilterC
   return plane;
 }
 
-/// The surface the object stands on in `frame` (PipelineConfig::grasp_standing): of the planes
-/// around `object_W` in `scene_W` (the frame's cloud; findSupportPlanes) and the frame's dominant
-/// plane, the highest near-horizontal one under `seen_W`, its normal up; `source` names which.
-std::optional<Plane> standingSurfaceIn(const RgbdFrame& frame,
-                                       const std::vector<Eigen::Vector3f>& scene_W,
+/// The surface the object stands on in a frame (PipelineConfig::grasp_standing): of the planes
+/// around `object_W` in `scene_W` (the frame's cloud; findSupportPlanes) and the frame's
+/// `dominant` plane (dominantPlaneOf), the highest near-horizontal one under `seen_W`, its normal
+/// up; `source` names which.
+std::optional<Plane> standingSurfaceIn(const std::vector<Eigen::Vector3f>& scene_W,
                                        const std::vector<Eigen::Vector3f>& object_W,
                                        const std::vector<Eigen::Vector3f>& seen_W,
+                                       const std::optional<Plane>& dominant,
                                        const PipelineConfig& config, const char** source) {
   if (object_W.empty() || seen_W.empty()) return std::nullopt;
   const Eigen::Vector3d gravity_W = -Eigen::Vector3d::UnitZ();
   std::vector<Plane> candidates;
   for (const SupportPlane& s : findSupportPlanes(object_W, scene_W, gravity_W, config.grasp_planes).planes)
     candidates.push_back(s.plane);
-  const std::optional<Plane> dominant = dominantPlaneOf(frame, config.grasp_table);
   if (dominant) candidates.push_back(*dominant);
   const int k = standingSurface(candidates, seen_W, gravity_W, config.grasp_standing);
   if (k < 0) return std::nullopt;
@@ -237,10 +237,11 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   const char* completion_support = "its own support plane search";
   if (config.complete_on_standing_surface) {
     const char* source = "";
+    const RgbdFrame& last = out.episode.pushes.back().after;
     out.completion_input.support_R = standingSurfaceIn(
-        out.episode.pushes.back().after, out.completion_input.scene_R,
-        out.episode.segmentation.confirmed().points_W, out.episode.segmentation.points.points_W,
-        config, &source);
+        out.completion_input.scene_R, out.episode.segmentation.confirmed().points_W,
+        out.episode.segmentation.points.points_W, dominantPlaneOf(last, config.grasp_table), config,
+        &source);
     if (out.completion_input.support_R) completion_support = source;
   }
   out.completion = completeShape(out.completion_input, config.completion);
@@ -273,10 +274,11 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   CloudConfig grasp_cloud;
   grasp_cloud.pixel_stride = 2;
   const OrganizedCloud organized = makeOrganizedCloud(out.grasp_frame, grasp_cloud);
-  // Plans on `object_W` (of `completion`) against the grasp frame: the frame's points away from
-  // the completion are the obstacles, above the surface the object stands on in this frame.
-  const auto planOn = [&](const CompletionResult& completion, PointCloud object_W,
-                          grasp::GraspInput& input, std::string& support_source) {
+  const std::optional<Plane> grasp_dominant = dominantPlaneOf(out.grasp_frame, config.grasp_table);
+  // Plans on `completion` against the grasp frame: the frame's points away from it are the
+  // obstacles, above the surface the object stands on in this frame.
+  const auto planOn = [&](const CompletionResult& completion, grasp::GraspInput& input,
+                          std::string& support_source) {
     const KdTree3f object_tree(completion.points_R);
     std::vector<int> keep;
     keep.reserve(organized.cloud.size());
@@ -285,8 +287,9 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
       if (object_tree.nearest(organized.cloud.points_W[i]).sq_dist > clearance2) keep.push_back(i);
     input.scene_W = organized.cloud.subset(keep);
     const char* source = "";
-    input.support_W = standingSurfaceIn(out.grasp_frame, organized.cloud.points_W, completion.points_R,
-                                        out.episode.segmentation.points.points_W, config, &source);
+    input.support_W = standingSurfaceIn(organized.cloud.points_W, completion.points_R,
+                                        out.episode.segmentation.points.points_W, grasp_dominant,
+                                        config, &source);
     if (input.support_W) {
       support_source = std::string("above ") + source;
     } else if (completion.symmetry.support_index >= 0) {
@@ -296,14 +299,13 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
     } else {
       support_source = "without a support plane";
     }
-    input.object_W = std::move(object_W);
+    input.object_W = PointCloud::fromPoints(completion.points_R);
     input.robot_W = out.grasp_frame.X_WC.translation();
     return grasp::planGrasps(input, out.gripper, config.planner);
   };
   out.gripper = toGripperModel(hand);
   std::string support_source;
-  out.plan = planOn(out.completion, PointCloud::fromPoints(out.completion.points_R), out.grasp_input,
-                    support_source);
+  out.plan = planOn(out.completion, out.grasp_input, support_source);
   // PipelineConfig::plan_alternatives: the completion's mesh, the completion from the last view
   // alone, the completion over its own support plane; the first that plans is kept.
   std::string alternative;
@@ -312,10 +314,17 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
        ++a) {
     CompletionInput input;
     CompletionResult completion;
-    PointCloud object_W;
+    grasp::GraspInput grasp_input;
+    std::string source;
+    grasp::GraspPlan plan;
     if (a == 0) {
-      object_W = meshVerticesNear(out.mesh.mesh, out.completion.points_R, config.mesh_vertex_max_distance_m);
-      if (object_W.size() < 10) continue;
+      // The same completion: the same obstacles and support, the mesh's vertices as the object.
+      grasp_input = out.grasp_input;
+      grasp_input.object_W =
+          meshVerticesNear(out.mesh.mesh, out.completion.points_R, config.mesh_vertex_max_distance_m);
+      if (grasp_input.object_W.size() < 10) continue;
+      source = support_source;
+      plan = grasp::planGrasps(grasp_input, out.gripper, config.planner);
     } else {
       input = out.completion_input;
       if (a == 1 && input.views.size() > 1) {
@@ -327,12 +336,8 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
       }
       completion = completeShape(input, config.completion);
       if (completion.status != CompletionStatus::kCompleted) continue;
-      object_W = PointCloud::fromPoints(completion.points_R);
+      plan = planOn(completion, grasp_input, source);
     }
-    grasp::GraspInput grasp_input;
-    std::string source;
-    grasp::GraspPlan plan = planOn(a == 0 ? out.completion : completion, std::move(object_W),
-                                   grasp_input, source);
     if (plan.status != grasp::GraspPlanStatus::kPlanned) continue;
     alternative = std::string(a == 0   ? "on the completion's mesh"
                               : a == 1 ? "on the completion from the last view alone"
