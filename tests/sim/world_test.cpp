@@ -233,10 +233,26 @@ TEST(World, PushingALightBoxMovesItAndRegistersAForce) {
   ASSERT_EQ(robot.moveLinear({X, 0.2}, {}, 1.0).status, robot::MoveStatus::kReached);
   X.translation().z() = world->environment().table_center_W.z() + 0.015 + 0.014;
   ASSERT_EQ(robot.moveLinear({X, 0.1}, {}, 1.0).status, robot::MoveStatus::kReached);
+  EXPECT_TRUE(world->objectsTouchingHand().empty()) << "the hand is 10 cm from the box";
   X.translation().x() += 0.15;
-  const robot::MoveResult push = robot.moveLinear({X, 0.08}, {}, 1.0);
+  int frames = 0, touching = 0, first_touch = -1;
+  const robot::MoveResult push = robot.moveLinear(
+      {X, 0.08},
+      [&](const robot::Proprioception&) {
+        const std::vector<int> t = world->objectsTouchingHand();
+        if (t == std::vector<int>{box.instance}) {
+          ++touching;
+          if (first_touch < 0) first_touch = frames;
+        }
+        ++frames;
+        return true;
+      },
+      1.0 / 30.0);
   EXPECT_EQ(push.status, robot::MoveStatus::kReached);
   EXPECT_GT(push.peak_force_N, 0.3);
+  // The fingers reach the box only after a few centimetres, then push it along.
+  EXPECT_GT(first_touch, frames / 10) << first_touch << " of " << frames << " frames";
+  EXPECT_GT(touching, frames / 6) << touching << " of " << frames << " frames";
   world->settle(2.0);
   const Eigen::Isometry3d moved = world->objects()[0].X_WO;
   EXPECT_GT(moved.translation().x() - box.X_WO.translation().x(), 0.03);

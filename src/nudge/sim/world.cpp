@@ -142,6 +142,7 @@ struct World::Impl {
 
   // Indices into the model.
   std::vector<int> object_body, object_qpos, object_dof;
+  std::vector<char> hand_geom;  ///< per geom: part of the hand (a body under the hand's joints)
   std::vector<int> geom_instance;  // per geom: object instance or 0
   int hand_qpos[6]{}, hand_dof[6]{}, hand_act[6]{};
   int jaw_qpos[2]{}, jaw_dof[2]{}, jaw_act[2]{};
@@ -438,6 +439,15 @@ std::unique_ptr<World> World::create(const SceneConfig& config) {
     w.jaw_act[j] = id(mjOBJ_ACTUATOR, std::string(jaws[j]) + "_servo");
   }
   w.gripper_body = id(mjOBJ_BODY, "gripper");
+  // The hand: every body at or below the one that carries its joints.
+  const int hand_root = w.m->jnt_bodyid[id(mjOBJ_JOINT, hand_joints[0])];
+  w.hand_geom.assign(static_cast<size_t>(w.m->ngeom), 0);
+  for (int g = 0; g < w.m->ngeom; ++g)
+    for (int b = w.m->geom_bodyid[g]; b > 0; b = w.m->body_parentid[b])
+      if (b == hand_root) {
+        w.hand_geom[static_cast<size_t>(g)] = 1;
+        break;
+      }
   w.ft_force = w.m->sensor_adr[id(mjOBJ_SENSOR, "wrist_force")];
   w.ft_torque = w.m->sensor_adr[id(mjOBJ_SENSOR, "wrist_torque")];
   w.ft_site = id(mjOBJ_SITE, "wrist_ft");
@@ -697,6 +707,20 @@ void World::setObjectPose(int instance, const Eigen::Isometry3d& X_WO) {
               "no object with instance ", instance);
   w.setObjectPose(instance - 1, X_WO);
   mj_forward(w.m, w.d);
+}
+
+std::vector<int> World::objectsTouchingHand() const {
+  const Impl& w = *impl_;
+  std::vector<int> touching;
+  for (int i = 0; i < w.d->ncon; ++i) {
+    const mjContact& c = w.d->contact[i];
+    for (const auto& [a, b] : {std::pair{c.geom1, c.geom2}, std::pair{c.geom2, c.geom1}})
+      if (w.hand_geom[static_cast<size_t>(a)] && w.geom_instance[static_cast<size_t>(b)] > 0)
+        touching.push_back(w.geom_instance[static_cast<size_t>(b)]);
+  }
+  std::sort(touching.begin(), touching.end());
+  touching.erase(std::unique(touching.begin(), touching.end()), touching.end());
+  return touching;
 }
 
 int World::warningCount() const { return g_warnings.load() - impl_->warnings_at_start; }

@@ -99,6 +99,9 @@ class World {
   Eigen::Isometry3d calibrationError() const;
   /// Moves an object to a pose (tests and evaluations that need a known displacement).
   void setObjectPose(int instance, const Eigen::Isometry3d& X_WO);
+  /// Instances of the objects in contact with any part of the hand now (truth, for
+  /// evaluations), ascending, each once.
+  std::vector<int> objectsTouchingHand() const;
   /// Number of MuJoCo warnings raised since the world was created (must stay 0).
   int warningCount() const;
 
