@@ -939,6 +939,66 @@ TEST(KinematicEgoMotion, FallbackAndInvalidInputs) {
             VisionStatus::kInvalidInput);
 }
 
+// The aperture problem in closed form: on vertical stripes (grey level a function of x only) a
+// flow vector slid along the stripes by 2 px explains as much as the ego-motion, so its
+// photometric support is ~0 (only the images' noise differs) and it does not fire; a patch
+// that the images show moved across them by 2 px does. Images of another size are reported, not used.
+TEST(CollisionDetector, PhotometricSupportOfAnApertureError) {
+  const HandScene scene;
+  const cv::Rect patch(336, 236, 48, 48);
+  Rng rng(5);
+  auto stripes = [&](int shift) {
+    cv::Mat img(kH, kW, CV_8UC1);
+    for (int v = 0; v < kH; ++v)
+      for (int u = 0; u < kW; ++u) {
+        const double x = u - shift;
+        img.at<unsigned char>(v, u) = cv::saturate_cast<unsigned char>(
+            128.0 + 60.0 * std::sin(2.0 * std::numbers::pi * x / 9.0) + 2.0 * rng.normal());
+      }
+    return img;
+  };
+  const cv::Mat prev = stripes(0), next = stripes(3);  // ego-motion: 3 px to the right
+  CollisionConfig config;
+  config.min_photometric_support = 0.7;
+  for (bool along : {true, false}) {
+    cv::Mat flow = field(translation(3.0, 0.0), 0.05, 11);
+    scene.paintHand(flow);
+    // Along the stripes (y): no image evidence. Across them (x): a displacement the images do
+    // show, the patch of the next image shifted by 2 px more than the ego-motion.
+    cv::Mat next_img = next.clone();
+    if (!along) {
+      const cv::Mat moved = stripes(5);
+      moved(patch).copyTo(next_img(patch));
+    }
+    movePatch(flow, patch, along ? Eigen::Vector2d(0.0, 2.0) : Eigen::Vector2d(2.0, 0.0));
+    CollisionInput in = scene.input(flow);
+    in.image0 = prev;
+    in.image1 = next_img;
+    const CollisionResult r = detectCollision(in, config);
+    ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+    ASSERT_FALSE(r.motions.empty()) << r.message;
+    const FlowMotion& m = r.motions.front();
+    ASSERT_TRUE(std::isfinite(m.photometric_support)) << r.message;
+    if (along) {
+      EXPECT_NEAR(m.photometric_support, 0.0, 0.3) << r.message;
+      EXPECT_FALSE(r.vision_collision) << r.message;
+    } else {
+      // Below 1: the flow's 0.05 px noise on the steep stripes, and patches that reach past
+      // the moved patch's border.
+      EXPECT_GT(m.photometric_support, 0.7) << r.message;
+      EXPECT_TRUE(r.vision_collision) << r.message;
+    }
+  }
+  CollisionInput bad = scene.input(field(translation(3.0, 0.0), 0.05, 12));
+  bad.image0 = prev;
+  bad.image1 = cv::Mat(kH / 2, kW / 2, CV_8UC1, cv::Scalar(0));
+  EXPECT_EQ(detectCollision(bad, config).vision_status, VisionStatus::kInvalidInput);
+  bad.image1 = cv::Mat(kH, kW, CV_32FC1, cv::Scalar(0));
+  EXPECT_EQ(detectCollision(bad, config).vision_status, VisionStatus::kInvalidInput);
+  bad.image1 = cv::Mat();  // one image only
+  EXPECT_EQ(detectCollision(bad, config).vision_status, VisionStatus::kInvalidInput);
+}
+
 // ---- End to end: real optical flow of a rendered scene -------------------------------------
 
 /// A rendered textured scene pair: a wall/table background (the simulator's textures) moved by
@@ -996,6 +1056,43 @@ TEST_P(EndToEnd, RenderedSceneWithPush) {
         EXPECT_NEAR(c.relative_flow_px.x(), 3.0, 0.6);
         EXPECT_NEAR(c.relative_flow_px.y(), -2.0, 0.6);
       }
+    }
+  }
+}
+
+// The photometric confirmation (CollisionConfig::min_photometric_support): a pushed object's
+// real flow explains the image change (support near 1) and fires; the same flow laid over the
+// pair without the push (a flow error in the window: the images say nothing moved) has no
+// support and does not fire, though it passes every flow test.
+TEST_P(EndToEnd, PhotometricConfirmationOfThePush) {
+  FlowConfig flow_config;
+  flow_config.method = GetParam();
+  OpticalFlow estimator(flow_config);
+  HandScene scene;
+  CollisionConfig config;
+  config.min_photometric_support = 0.7;
+  for (std::uint64_t seed : {1, 2, 3}) {
+    const RenderedPair pushed = renderPair({3, 1}, {3, -2}, seed);
+    const RenderedPair still = renderPair({3, 1}, {0, 0}, seed);
+    const FlowResult flow = estimator.compute(pushed.prev, pushed.next);
+    for (bool real : {true, false}) {
+      CollisionInput in = scene.input(flow.flow);
+      in.valid_mask = flow.valid;
+      const CollisionResult bare = detectCollision(in, config);  // no images: test off
+      ASSERT_TRUE(bare.vision_collision) << bare.message;
+      in.image0 = real ? pushed.prev : still.prev;
+      in.image1 = real ? pushed.next : still.next;
+      const CollisionResult r = detectCollision(in, config);
+      ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
+      EXPECT_EQ(r.vision_collision, real) << "seed " << seed << ": " << r.message;
+      // The motion that fired without images, measured now.
+      const FlowMotion* m = nullptr;
+      for (const FlowMotion& c : r.motions)
+        if (c.a >= config.min_cluster_vectors && (m == nullptr || c.a > m->a)) m = &c;
+      ASSERT_NE(m, nullptr) << r.message;
+      ASSERT_TRUE(std::isfinite(m->photometric_support)) << r.message;
+      if (real) EXPECT_GT(m->photometric_support, 0.85) << r.message;
+      else EXPECT_LT(m->photometric_support, 0.3) << r.message;
     }
   }
 }

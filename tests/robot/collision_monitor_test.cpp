@@ -192,6 +192,18 @@ TEST(CollisionMonitorConfigTest, InvalidConfigNamesTheField) {
   EXPECT_NE(c.validate().find("coupled_memory_checks"), std::string::npos);
 }
 
+// The object being approached can change between moves: its extent sizes the window from then
+// on; a non-positive or non-finite one is refused and leaves the last one.
+TEST(CollisionMonitorConfigTest, ObjectExtentCanBeSetPerObject) {
+  CollisionMonitor monitor{HandGeometry{}};
+  EXPECT_DOUBLE_EQ(monitor.config().object_extent_m, CollisionMonitorConfig{}.object_extent_m);
+  monitor.setObjectExtent(0.21);
+  EXPECT_DOUBLE_EQ(monitor.config().object_extent_m, 0.21);
+  EXPECT_THROW(monitor.setObjectExtent(0.0), Error);
+  EXPECT_THROW(monitor.setObjectExtent(std::nan("")), Error);
+  EXPECT_DOUBLE_EQ(monitor.config().object_extent_m, 0.21);
+}
+
 TEST(CollisionMonitorConfigTest, HandModelFromGeometryKeepsTheCadNumbers) {
   HandGeometry g;
   g.max_width_m = 0.08;

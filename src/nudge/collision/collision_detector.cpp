@@ -25,6 +25,27 @@ struct Samples {
   int size() const { return static_cast<int>(u.size()); }
 };
 
+/// Grey version of a CV_8UC1 or CV_8UC3 (BGR) image, sharing the data when already grey.
+cv::Mat toGrey(const cv::Mat& image) {
+  if (image.type() == CV_8UC1) return image;
+  cv::Mat grey;
+  cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  return grey;
+}
+
+/// Bilinear grey level of `grey` (CV_8UC1) at (x, y); the border pixels extend outwards.
+double bilinear(const cv::Mat& grey, double x, double y) {
+  x = std::clamp(x, 0.0, grey.cols - 1.0);
+  y = std::clamp(y, 0.0, grey.rows - 1.0);
+  const int x0 = std::min(static_cast<int>(x), grey.cols - 2 < 0 ? 0 : grey.cols - 2);
+  const int y0 = std::min(static_cast<int>(y), grey.rows - 2 < 0 ? 0 : grey.rows - 2);
+  const int x1 = std::min(x0 + 1, grey.cols - 1), y1 = std::min(y0 + 1, grey.rows - 1);
+  const double ax = x - x0, ay = y - y0;
+  const unsigned char* r0 = grey.ptr<unsigned char>(y0);
+  const unsigned char* r1 = grey.ptr<unsigned char>(y1);
+  return (1 - ay) * ((1 - ax) * r0[x0] + ax * r0[x1]) + ay * ((1 - ax) * r1[x0] + ax * r1[x1]);
+}
+
 /// Median of `values` (reordered in place); 0 for an empty vector.
 double median(std::vector<double>& values) {
   if (values.empty()) return 0.0;
@@ -230,6 +251,10 @@ std::string CollisionConfig::validate() const {
     bad("min_relative_motion_ego_fraction", min_relative_motion_ego_fraction, "in [0, 1)");
   if (!(min_relative_motion_sigma >= 0.0 && std::isfinite(min_relative_motion_sigma)))
     bad("min_relative_motion_sigma", min_relative_motion_sigma, "finite and >= 0");
+  if (!(min_photometric_support >= 0.0 && min_photometric_support < 1.0))
+    bad("min_photometric_support", min_photometric_support, "in [0, 1)");
+  if (photometric_patch_radius_px < 0 || photometric_patch_radius_px > 16)
+    bad("photometric_patch_radius_px", photometric_patch_radius_px, "in [0, 16]");
   if (min_hand_vectors < 1) bad("min_hand_vectors", min_hand_vectors, ">= 1");
   if (!(coupled_min_hand_motion_px >= 0.0 && std::isfinite(coupled_min_hand_motion_px)))
     bad("coupled_min_hand_motion_px", coupled_min_hand_motion_px, "finite and >= 0");
@@ -321,6 +346,14 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     return finish(r, VisionStatus::kInvalidInput,
                   "valid mask is not CV_8UC1 of the flow's size " + std::to_string(size.width) +
                       "x" + std::to_string(size.height) + ft_note);
+  const bool have_images = !in.image0.empty() || !in.image1.empty();
+  auto isImage = [&](const cv::Mat& m) {
+    return m.size() == size && (m.type() == CV_8UC1 || m.type() == CV_8UC3);
+  };
+  if (have_images && !(isImage(in.image0) && isImage(in.image1)))
+    return finish(r, VisionStatus::kInvalidInput,
+                  "images are not both CV_8UC1 or CV_8UC3 of the flow's size " +
+                      std::to_string(size.width) + "x" + std::to_string(size.height) + ft_note);
   // The kinematic prediction's inputs: missing ones fall back to the image model, wrong ones
   // are reported like the masks.
   const bool want_kinematic = config.ego_motion == EgoMotionModel::kKinematic;
@@ -628,7 +661,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     for (int i = 0; i < n; ++i) {
       if (!s.in_window[i]) continue;
       const Eigen::Vector2d rel(rx[i], ry[i]);
-      if (rel.norm() >= min_mark && rel.dot(h) > 0.5 * h.squaredNorm())
+      if (rel.norm() >= min_mark &&
+          (config.coupled_mark_any_direction || rel.dot(h) > 0.5 * h.squaredNorm()))
         r.hand_coupled_offsets_px.emplace_back(s.u[i] - hand.x(), s.v[i] - hand.y());
     }
   }
@@ -665,6 +699,52 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     }
   }
 
+  // Photometric confirmation (CollisionConfig::min_photometric_support) of the motions that
+  // pass the window tests: does the flow explain the image change better than the ego-motion?
+  if (have_images) {
+    std::vector<char> candidate(static_cast<size_t>(num_groups), 0);
+    bool any = false;
+    for (int g = 0; g < num_groups; ++g) {
+      const FlowMotion& m = r.motions[static_cast<size_t>(g)];
+      candidate[static_cast<size_t>(g)] = m.window_fraction > config.min_window_fraction &&
+                                          m.a >= config.min_cluster_vectors && !m.hand_coupled;
+      any = any || candidate[static_cast<size_t>(g)];
+    }
+    if (any) {
+      const cv::Mat g0 = toGrey(in.image0), g1 = toGrey(in.image1);
+      const int pr = config.photometric_patch_radius_px;
+      std::vector<double> e_ego(static_cast<size_t>(num_groups), 0.0);
+      std::vector<double> e_flow(static_cast<size_t>(num_groups), 0.0);
+      for (int i = 0; i < n; ++i) {
+        const int g = group[static_cast<size_t>(xm.labels[i])];
+        if (g < 0 || !candidate[static_cast<size_t>(g)] || !s.in_window[i]) continue;
+        // The ego-motion this vector's relative flow was measured against.
+        const double ego_x = s.fx[i] - (rx[i] - ego_reference.x());
+        const double ego_y = s.fy[i] - (ry[i] - ego_reference.y());
+        for (int dy = -pr; dy <= pr; ++dy) {
+          const int y = static_cast<int>(s.v[i]) + dy;
+          if (y < 0 || y >= size.height) continue;
+          const unsigned char* row0 = g0.ptr<unsigned char>(y);
+          for (int dx = -pr; dx <= pr; ++dx) {
+            const int x = static_cast<int>(s.u[i]) + dx;
+            if (x < 0 || x >= size.width) continue;
+            const double a0 = row0[x];
+            const double de = bilinear(g1, x + ego_x, y + ego_y) - a0;
+            const double df = bilinear(g1, x + s.fx[i], y + s.fy[i]) - a0;
+            e_ego[static_cast<size_t>(g)] += de * de;
+            e_flow[static_cast<size_t>(g)] += df * df;
+          }
+        }
+      }
+      for (int g = 0; g < num_groups; ++g) {
+        if (!candidate[static_cast<size_t>(g)]) continue;
+        const double eg = e_ego[static_cast<size_t>(g)];
+        r.motions[static_cast<size_t>(g)].photometric_support =
+            eg > 0.0 ? 1.0 - e_flow[static_cast<size_t>(g)] / eg : 0.0;
+      }
+    }
+  }
+
   // Largest first (ties by first cluster), then the cluster -> motion indices.
   std::stable_sort(r.motions.begin(), r.motions.end(),
                    [](const FlowMotion& a, const FlowMotion& b) { return a.n > b.n; });
@@ -677,7 +757,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   for (int g = 0; g < num_groups; ++g) {
     FlowMotion& m = r.motions[static_cast<size_t>(g)];
     m.collision = m.window_fraction > config.min_window_fraction &&
-                  m.a >= config.min_cluster_vectors && !m.hand_coupled;
+                  m.a >= config.min_cluster_vectors && !m.hand_coupled &&
+                  !(m.photometric_support < config.min_photometric_support);
     if (!m.collision) continue;
     if (r.colliding_motion < 0) {
       r.colliding_motion = g;
@@ -746,6 +827,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
        << c.relative_flow_px.x() << ", " << c.relative_flow_px.y()
        << ") px against the ego-motion with " << c.a << "/" << c.n_region << "/" << c.n
        << " vectors in the window";
+    if (std::isfinite(c.photometric_support))
+      os << ", photometric support " << c.photometric_support;
     if (r.colliding_jaw >= 0) os << ", nearest jaw " << r.colliding_jaw;
     os << "; ";
   } else if (!r.motions.empty()) {
@@ -755,7 +838,10 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
       if (m.a > best->a) best = &m;
     os << "no motion fired (" << r.motions.size() << " distinct; most in the window: " << best->a
        << "/" << best->n_region << "/" << best->n << " vectors, " << best->relative_flow_px.norm() << " px"
-       << (best->hand_coupled ? ", hand-coupled" : "") << "); ";
+       << (best->hand_coupled ? ", hand-coupled" : "");
+    if (std::isfinite(best->photometric_support))
+      os << ", photometric support " << best->photometric_support;
+    os << "); ";
   }
   os << "collision: " << toString(r.source) << ft_note;
   r.message = os.str();

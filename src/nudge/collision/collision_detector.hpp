@@ -79,6 +79,18 @@
 //   keeping only the normal flow on edges against the along-edge errors of fast head motion
 //   (the rest of the false positives, at the head's reversal): it split moving objects into
 //   normal-flow directions and cost 0.17 of the 5 and 10 mm detections and 0.33 at 90 deg.
+// - Photometric confirmation (CollisionConfig::min_photometric_support). Optical flow returns a
+//   vector everywhere, and some are wrong: slid along an edge (the aperture problem), pulled
+//   by sensor noise on weak texture, or off where the head turns fast. A motion that passes
+//   the window tests fires only when its flow explains the change between the two images
+//   (CollisionInput::image0/image1) better than the ego-motion does: over 5 x 5-px patches at
+//   its window vectors, 1 - E_flow / E_ego >= 0.6, E the summed squared grey-level difference
+//   between the previous image and the current one sampled at p + flow or p + ego-motion. A
+//   pushed object carries its texture and outline along (supports 0.7-1), a vector slid along
+//   an edge explains nothing more (~0, test PhotometricSupportOfAnApertureError). It does not
+//   tell a shadow from an object (a moving shadow edge is real image motion); the hand-coupled
+//   test is for those, and now marks what moves in any direction while the hand moves (the
+//   shadow of an arm falls across the table in its own direction).
 // The vision decision is OR-ed with the wrist force (§5: tactile/force sensing is what vision
 // complements): CollisionResult::source says which fired.
 
@@ -227,6 +239,27 @@ struct CollisionConfig {
   /// head turn must still be found.
   double min_relative_motion_ego_fraction = 0.15;
 
+  /// Photometric confirmation (header comment): a motion that passes the tests above fires only
+  /// when its flow explains the change of the image: over (2 r + 1)^2-px patches at its window
+  /// vectors, the squared grey-level difference between the previous image and the current one
+  /// sampled at p + flow must be smaller than with the current one sampled at p + ego-motion by
+  /// at least this share, 1 - E_flow / E_ego (FlowMotion::photometric_support). A pushed object
+  /// carries its texture and outline along the flow; a flow error (a vector slid along an edge
+  /// by the aperture problem, noise on weak texture) explains nothing the ego-motion does not.
+  /// Needs CollisionInput::image0/image1; without them, or with 0, the test is off.
+  /// 0.6, measured in nudge eval collision (DIS, object-sized window): true detections at 2, 5
+  /// and 10 mm and 0-70 deg have supports of 0.7-1 (all but two of ~300, at 0.19 and 0.40), the
+  /// 90 deg ones 0.36-1 (the image expands by a fraction of a pixel), false detections of the
+  /// approaches 0.3-0.94 (the higher ones real image motion: shadows, the fast head's flow
+  /// errors at edges). False positives with / without it: procedural seeds 1-25 0.10 / 0.16,
+  /// YCB seeds 1-25 0.16 / 0.22 (both "without" at coupled_mark_sigma 3.0), seeds 200-209
+  /// (held out) 0.00 / 0.05; the cost: 90 deg 0.80 / 0.80, 0.68 / 0.72, 0.80 / 0.90, every
+  /// other figure unchanged.
+  double min_photometric_support = 0.6;
+  /// Patch radius r of the photometric confirmation [px]: 2 = 5 x 5 px, so the patches of the
+  /// grid vectors (stride 8) do not overlap.
+  int photometric_patch_radius_px = 2;
+
   /// Hand-coupled motion (header comment): the hand's own relative flow is the component-wise
   /// median over the flow vectors inside the (undilated) ignore mask; fewer than this many
   /// usable vectors there and it is unknown (NaN), which turns the test off. 8: the median of 8
@@ -244,11 +277,19 @@ struct CollisionConfig {
   /// 45 deg beside the resting hand disturbed the fit (sigma_r 0.53 px) and gave the hand a
   /// relative flow of 0.42 px, which, counted as motion, suppressed the detection.
   double coupled_min_hand_motion_sigma = 2.0;
-  /// A window vector is marked as moving with the hand when its relative flow r is at least
-  /// this many sigma_r long and nearer to the hand's relative flow h than to rest
-  /// (r . h > |h|^2 / 2). 3: a vector at rest passes by noise with a probability of ~0.5 %
-  /// (the Rayleigh tail beyond 3 sigma, halved by the direction).
-  double coupled_mark_sigma = 3.0;
+  /// A window vector is marked as moving with the hand while the hand moves when its relative
+  /// flow r is at least this many sigma_r long (and see coupled_mark_any_direction). 3.3: a
+  /// vector at rest passes by noise with a probability of exp(-3.3^2 / 2) = 0.4 % (the Rayleigh
+  /// tail), as 3 sigma with the half-plane test below did (0.5 %); more noise marks would
+  /// suppress the onset of a push (test OnsetOfMotionBesideMovingHandFires).
+  double coupled_mark_sigma = 3.3;
+  /// ... in any direction (true): a shadow of the hand or arm that falls across
+  /// a surface moves in the image along its own direction, the hand's motion cast along the
+  /// light onto that surface, and for a long shadow edge only its normal component is measured
+  /// (an arm's shadow on the table moved 1 px downwards while the hand moved 1.5 px to the
+  /// left, nudge eval collision, YCB seed 13). False: only vectors nearer to the hand's
+  /// relative flow h than to rest (r . h > |h|^2 / 2) are marked.
+  bool coupled_mark_any_direction = true;
   /// A window vector lies where things moved with the hand when marks of at least
   /// coupled_min_checks previous checks (CollisionInput::hand_coupled_history, relative to the
   /// hand point) lie within coupled_radius_px of it. 8 px = the grid stride: a mark covers its
@@ -324,6 +365,11 @@ struct CollisionInput {
   /// the simulator's truth); nullopt = unknown.
   std::optional<Eigen::Isometry3d> X_C1C0;
 
+  /// The two images the flow was computed between (previous, current), CV_8UC1 grey or CV_8UC3
+  /// BGR of the flow's size, for the photometric confirmation; empty = not available (the test
+  /// is then skipped; images of another size or type are kInvalidInput).
+  cv::Mat image0, image1;
+
   /// Places relative to hand_px [px] where the flow moved with the hand, one list per previous
   /// check of this camera stream (their CollisionResult::hand_coupled_offsets_px, e.g. of the
   /// last 8 checks, robot::CollisionMonitorConfig::coupled_memory_checks); empty = none.
@@ -390,7 +436,12 @@ struct FlowMotion {
   /// moved with the hand (its shadow, parts outside the hand model, flow smeared past the
   /// mask), so it is not an object set moving by a contact. Never a collision.
   bool hand_coupled = false;
-  /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors and not hand_coupled.
+  /// 1 - E_flow / E_ego over its window vectors (CollisionConfig::min_photometric_support): how
+  /// much better its flow explains the image change than the ego-motion does; NaN when not
+  /// measured (no images, or it failed the window tests).
+  double photometric_support = std::numeric_limits<double>::quiet_NaN();
+  /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors, not hand_coupled and, when
+  /// measured, photometric_support >= min_photometric_support.
   bool collision = false;
 };
 

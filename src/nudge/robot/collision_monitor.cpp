@@ -104,6 +104,12 @@ CollisionMonitor& CollisionMonitor::operator=(CollisionMonitor&&) noexcept = def
 
 const CollisionMonitorConfig& CollisionMonitor::config() const { return impl_->config; }
 
+void CollisionMonitor::setObjectExtent(double extent_m) {
+  NUDGE_CHECK(std::isfinite(extent_m) && extent_m > 0.0, "CollisionMonitor::setObjectExtent: ",
+              extent_m, " m must be finite and > 0");
+  impl_->config.object_extent_m = extent_m;
+}
+
 void CollisionMonitor::reset() {
   Impl& s = *impl_;
   s.prev_color.release();
@@ -206,6 +212,7 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   if (flow_now) r.ms.flow_ms = flow_now->second;
 
   // The previous frame for the next call.
+  const cv::Mat prev_color = s.prev_color;
   const cv::Mat prev_mask = s.prev_hand_mask;
   const cv::Mat prev_depth = s.prev_depth;
   s.prev_color = frame.color.clone();
@@ -227,6 +234,8 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   col::CollisionInput in;
   in.flow = flow_now->first.flow;
   in.valid_mask = flow_now->first.valid;
+  in.image0 = prev_color;  // the photometric confirmation of a motion (detector option)
+  in.image1 = frame.color;
   if (!hand_mask.empty() && !prev_mask.empty() && prev_mask.size() == hand_mask.size()) {
     cv::bitwise_or(hand_mask, prev_mask, in.ignore_mask);
   } else {

@@ -23,6 +23,8 @@
 //   (collisionWindowSidePx with object_extent_m at the hand's depth, §5.1.3 footnote 2).
 // - The ignore mask is the union of the tracked hand masks of the previous and the current
 //   frame: flow vectors sit at the previous frame's pixels, and the hand moved in between.
+// - The detector's photometric confirmation gets the two colour frames the flow was computed
+//   between (collision_detector.hpp).
 // - The detector's hand-coupled test (collision_detector.hpp: the hand's shadow moves with the
 //   hand beside it) needs a history: the monitor keeps the places that moved with the hand of
 //   the last coupled_memory_checks checks and how many checks the hand has been moving, and
@@ -87,8 +89,11 @@ struct CollisionMonitorConfig {
   /// Largest extent of the object being approached [m]: sets the window side (§5.1.3, footnote
   /// 2). 12 cm: the larger objects a 10 cm gripper grasps (YCB boxes, mugs). With 8 cm a
   /// procedural object of ~10 cm moved by 5 mm beside the hand had only 36 % of its moving
-  /// vectors in the window (test scene), below the 0.5 of §5.1.3; the planner's object extent
-  /// should be set here when known.
+  /// vectors in the window (test scene), below the 0.5 of §5.1.3. The default for an unknown
+  /// object: the grasp executor sets the extent of the object's points, nudge eval collision
+  /// that of the approached object (setObjectExtent), which took 2/5/10 mm from 0.88 to
+  /// 1.00/1.00/0.96 (seeds 1-25): the misses were boxes and bowls of 15-21 cm with only
+  /// 20-45 % of their moving vectors in a 12 cm window.
   double object_extent_m = 0.12;
   /// The window centre is sought this far ahead of the grasp centre along the hand's motion [m]
   /// before projection (the image direction handed to detectCollision). 3 cm: the fingertip
@@ -173,6 +178,11 @@ class CollisionMonitor {
   /// wrench). Never throws for a bad frame (reported in the status); throws nudge::Error for a
   /// non-finite believed pose or width.
   MonitorResult update(const RgbdFrame& frame, const Proprioception& proprio);
+
+  /// Sets the largest extent of the object being approached [m] (CollisionMonitorConfig::
+  /// object_extent_m: the window's size) from the next update on, e.g. when the monitor moves on
+  /// to another object. Throws nudge::Error unless finite and > 0.
+  void setObjectExtent(double extent_m);
 
   const CollisionMonitorConfig& config() const;  ///< the options in use
 
