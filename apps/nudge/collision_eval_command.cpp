@@ -22,6 +22,8 @@ Run registerEvalCollision(CLI::App& eval) {
     std::string objects;
     std::string json;
     std::string flow = "dis";
+    std::string window = "object";
+    double photometric = collision::CollisionConfig{}.min_photometric_support;
   };
   auto o = std::make_shared<Options>();
   CLI::App* sub = eval.add_subcommand(
@@ -40,6 +42,16 @@ Run registerEvalCollision(CLI::App& eval) {
   sub->add_option("--flow", o->flow, "Optical flow: dis or farneback (the thesis's)")
       ->check(CLI::IsMember({"dis", "farneback"}))
       ->capture_default_str();
+  sub->add_option("--window", o->window,
+                  "Window in front of the hand: sized for each approached object's largest "
+                  "extent (object), or for a 12 cm object always (fixed)")
+      ->check(CLI::IsMember({"object", "fixed"}))
+      ->capture_default_str();
+  sub->add_option("--photometric-support", o->photometric,
+                  "Share by which a motion's flow must explain the image change better than the "
+                  "ego-motion (0 = test off)")
+      ->check(CLI::Range(0.0, 0.99))
+      ->capture_default_str();
   sub->add_option("--json", o->json, "Write the figures and per-trial detail to this file")->required();
   return [o]() {
     eval::CollisionEvalConfig config;
@@ -48,6 +60,8 @@ Run registerEvalCollision(CLI::App& eval) {
     config.objects_dir = o->objects;
     config.monitor.flow.method =
         o->flow == "dis" ? collision::FlowMethod::kDis : collision::FlowMethod::kFarneback;
+    config.window_from_object = o->window == "object";
+    config.monitor.detector.min_photometric_support = o->photometric;
     if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(std::filesystem::absolute(std::filesystem::path(o->json)).parent_path());
     const eval::CollisionEvalResult r = eval::evaluateCollision(
@@ -58,9 +72,12 @@ Run registerEvalCollision(CLI::App& eval) {
     std::string disp, ang;
     for (const auto& [mm, rate] : r.displacement_rate) disp += " " + std::to_string(static_cast<int>(mm)) + "mm " + std::to_string(rate).substr(0, 4);
     for (const auto& [deg, rate] : r.angle_rate) ang += " " + std::to_string(static_cast<int>(deg)) + "deg " + std::to_string(rate).substr(0, 4);
-    std::printf("detection:%s; angle:%s; false positives %.3f; F/T missed %d of %d pushes, vision "
+    std::printf("detection:%s; angle:%s; false positives %.3f, %.3f confirmed over %d frames "
+                "(%d of %zu approaches touched an object); F/T missed %d of %d pushes, vision "
                 "caught %d; %.1f frames/s; wrote %s\n",
-                disp.c_str(), ang.c_str(), r.false_positive_rate, r.ft_missed, r.pushes,
+                disp.c_str(), ang.c_str(), r.false_positive_rate, r.false_positive_rate_confirmed,
+                config.confirm_frames, r.approaches_with_contact, r.approaches.size(), r.ft_missed,
+                r.pushes,
                 r.ft_missed_caught_by_vision, r.fps, o->json.c_str());
     return 0;
   };

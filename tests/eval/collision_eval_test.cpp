@@ -9,6 +9,7 @@
 #include <cstdio>
 #include <filesystem>
 
+#include "nudge/core/check.hpp"
 #include "nudge/core/json_io.hpp"
 
 namespace nudge::eval {
@@ -33,16 +34,31 @@ TEST(CollisionEvalTest, OneTrialGivesAllFiguresAndTheJsonKeys) {
   EXPECT_EQ(r.displacement_rate[2].second, 1.0);
   EXPECT_GE(r.false_positive_rate, 0.0);
   EXPECT_LE(r.false_positive_rate, 1.0);
+  // Confirmed detections are a subset of the detections.
+  EXPECT_LE(r.false_positive_rate_confirmed, r.false_positive_rate);
+  EXPECT_LE(r.approaches_with_contact, 1);
   EXPECT_GT(r.fps, 0.0);
   const std::filesystem::path file = std::filesystem::temp_directory_path() / "nudge_collision_eval_test.json";
   writeCollisionEvalJson(r, c, file);
   const Json j = readJsonFile(file);
   for (const char* key : {"displacement", "angle", "false_positive_rate", "ft_missed",
-                          "ft_missed_caught_by_vision", "fps", "trials", "per_trial"})
+                          "ft_missed_caught_by_vision", "fps", "trials", "per_trial",
+                          "false_positive_rate_confirmed", "approaches_with_contact"})
     EXPECT_TRUE(j.contains(key)) << key;
   EXPECT_TRUE(j["displacement"].contains("2"));
   EXPECT_TRUE(j["angle"].contains("90"));
   std::filesystem::remove(file);
+}
+
+TEST(CollisionEvalTest, InvalidConfigNamesTheField) {
+  CollisionEvalConfig c;
+  EXPECT_TRUE(c.validate().empty());
+  c.contact_moved_m = 0;
+  EXPECT_NE(c.validate().find("contact_moved_m"), std::string::npos);
+  c = {};
+  c.confirm_frames = 0;
+  EXPECT_NE(c.validate().find("confirm_frames"), std::string::npos);
+  EXPECT_THROW(evaluateCollision(c), Error);
 }
 
 }  // namespace

@@ -42,6 +42,13 @@ double topZ(const sim::GroundTruthObject& o) {
   return boxCentreW(o).z() + halfExtentAlong(o, Eigen::Vector3d::UnitZ());
 }
 
+/// Largest extent of the object's rotated bounding box, axis-aligned in W [m].
+double largestExtent(const sim::GroundTruthObject& o) {
+  double e = 0;
+  for (int k = 0; k < 3; ++k) e = std::max(e, 2.0 * halfExtentAlong(o, Eigen::Vector3d::Unit(k)));
+  return e;
+}
+
 /// The monitor's frame-rate figures.
 struct Timing {
   int frames = 0;
@@ -63,8 +70,12 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
                           double head_pan_rad, double head_tilt_rad,
                           std::vector<MonitorResult>* results,
                           const CollisionEvalFrameObserver* observer = nullptr,
-                          const char* phase_name = "", std::uint64_t seed = 0) {
+                          const char* phase_name = "", std::uint64_t seed = 0,
+                          bool window_from_object = false,
+                          std::vector<double>* moved_m = nullptr,
+                          std::vector<char>* touching = nullptr) {
   const sim::GroundTruthObject o = findObject(world, instance);
+  if (window_from_object) monitor.setObjectExtent(largestExtent(o));
   const robot::HandGeometry& hand = world.handGeometry();
   const Eigen::Vector3d c = boxCentreW(o);
   // The side of the object perpendicular to the view (hand and object do not hide each other),
@@ -114,6 +125,11 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
   move.X_WG_target = X_WG_end * world.calibrationError();
   move.speed_m_per_s = speed_m_per_s;
   monitor.reset();
+  // Truth for the false-positive count: how far any object has moved since the move began.
+  std::vector<std::pair<int, Eigen::Vector3d>> start;
+  if (moved_m != nullptr)
+    for (const sim::GroundTruthObject& other : world.objects())
+      start.emplace_back(other.instance, other.X_WO.translation());
   const double t0 = world.time();
   const double duration = approach_m / speed_m_per_s;
   int phase = 0;
@@ -133,6 +149,13 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
         const MonitorResult r = monitor.update(frame, p);
         if (observer != nullptr && *observer) (*observer)(phase_name, seed, frame, r);
         if (results != nullptr) results->push_back(r);
+        if (moved_m != nullptr) {
+          double moved = 0;
+          for (const auto& [instance, p0] : start)
+            moved = std::max(moved, (findObject(world, instance).X_WO.translation() - p0).norm());
+          moved_m->push_back(moved);
+        }
+        if (touching != nullptr) touching->push_back(!world.objectsTouchingHand().empty());
         return true;
       },
       frame_period_s);
@@ -174,6 +197,10 @@ std::string CollisionEvalConfig::validate() const {
     os << "angle_displacement_mm = " << angle_displacement_mm << " must be > 0";
   else if (!(push_beyond_contact_m > 0 && pushed_min_m > 0))
     os << "push_beyond_contact_m/pushed_min_m must be > 0";
+  else if (!(contact_moved_m > 0 && std::isfinite(contact_moved_m)))
+    os << "contact_moved_m = " << contact_moved_m << " must be finite and > 0";
+  else if (confirm_frames < 1)
+    os << "confirm_frames = " << confirm_frames << " must be >= 1";
   for (double d : displacements_mm)
     if (os.tellp() == 0 && !(d > 0)) os << "displacements_mm holds " << d << ", must be > 0";
   for (double a : angles_deg)
@@ -213,7 +240,7 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
   std::vector<int> disp_hits(config.displacements_mm.size(), 0);
   std::vector<int> angle_hits(config.angles_deg.size(), 0);
   int detected_total = 0, jaw_correct_total = 0;
-  int fp_approaches = 0;
+  int fp_approaches = 0, fp_confirmed = 0;
 
   for (int k = 0; k < config.trials; ++k) {
     const std::uint64_t seed = config.seed + static_cast<std::uint64_t>(k);
@@ -245,7 +272,7 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
           approach(*world, robot, monitor, instance, rng.uniform(config.gap_min_m, config.gap_max_m),
                    rng.uniform(config.width_min_m, config.width_max_m), jaw, config.settle_approach_m,
                    config.approach_speed_m_per_s, config.frame_period_s, 0, 0, &rs,
-                   &config.frame_observer, "settle", seed);
+                   &config.frame_observer, "settle", seed, config.window_from_object);
       record(rs);
       const Eigen::Isometry3d X_WC = world->cameraPose();
       const Eigen::Vector3d z_C = X_WC.linear().col(2);
@@ -298,31 +325,48 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
       for (int a = 0; a < config.approaches_per_trial; ++a) {
         const int instance = pick();
         std::vector<MonitorResult> rs;
+        std::vector<double> moved;
+        std::vector<char> touching;
         const double pan = (rng.uniform() < 0.5 ? -1.0 : 1.0) * config.head_pan_rad;
         const double tilt = (rng.uniform() < 0.5 ? -1.0 : 1.0) * config.head_tilt_rad;
         const HandBesideObject setup = approach(
             *world, robot, monitor, instance, rng.uniform(config.fp_gap_min_m, config.fp_gap_max_m),
             rng.uniform(config.width_min_m, config.width_max_m), static_cast<int>(rng.index(2)),
             config.fp_approach_m, config.approach_speed_m_per_s, config.frame_period_s, pan, tilt, &rs,
-            &config.frame_observer, "false_positive", seed);
+            &config.frame_observer, "false_positive", seed, config.window_from_object, &moved,
+            &touching);
         record(rs);
         MotionTrial t;
         t.trial = k;
         t.seed = seed;
         t.object_id = setup.object_id;
         t.frames = static_cast<int>(rs.size());
-        for (const MonitorResult& r : rs) {
+        // A detection is false until the hand touches an object or one has moved (truth); an
+        // approach that does (a palm brushing a tall object, a pad a rotated box's corner) is a
+        // contact from then on, counted as such.
+        bool contact = false;
+        int run = 0;
+        for (std::size_t i = 0; i < rs.size(); ++i) {
+          const MonitorResult& r = rs[i];
+          contact = contact || touching[i] || moved[i] >= config.contact_moved_m;
+          t.object_moved_m = std::max(t.object_moved_m, moved[i]);
+          t.touched = t.touched || contact;
+          if (contact) continue;
+          run = r.detection.vision_collision ? run + 1 : 0;
+          t.longest_vision_run = std::max(t.longest_vision_run, run);
           if (r.detection.vision_collision) {
             ++t.vision_frames;
             if (t.message.empty()) t.message = r.message;
           }
           if (r.wrist_force_n > config.monitor.detector.ft_threshold_n) ++t.ft_frames;
         }
+        if (t.touched) ++result.approaches_with_contact;
         t.any_detection = t.vision_frames > 0 || t.ft_frames > 0;
         if (t.any_detection) {
           ++fp_approaches;
           ++fp_here;
         }
+        if (t.ft_frames > 0 || t.longest_vision_run >= config.confirm_frames) ++fp_confirmed;
         result.approaches.push_back(t);
       }
 
@@ -335,7 +379,7 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
             *world, robot, monitor, instance, rng.uniform(config.gap_min_m, config.gap_max_m),
             rng.uniform(config.width_min_m, config.width_max_m), static_cast<int>(rng.index(2)),
             config.settle_approach_m, config.approach_speed_m_per_s, config.frame_period_s, 0, 0,
-            nullptr, &config.frame_observer, "settle", seed);
+            nullptr, &config.frame_observer, "settle", seed, config.window_from_object);
         const robot::Proprioception start = robot.sense();
         robot::LinearMove push;
         push.X_WG_target = start.X_WG;
@@ -405,6 +449,8 @@ CollisionEvalResult evaluateCollision(const CollisionEvalConfig& config,
   result.jaw_accuracy = detected_total > 0 ? static_cast<double>(jaw_correct_total) / detected_total : 0.0;
   result.false_positive_rate =
       result.approaches.empty() ? 0.0 : static_cast<double>(fp_approaches) / result.approaches.size();
+  result.false_positive_rate_confirmed =
+      result.approaches.empty() ? 0.0 : static_cast<double>(fp_confirmed) / result.approaches.size();
   result.frames = timing.frames;
   if (timing.frames > 0) {
     const double f = timing.frames;
@@ -440,13 +486,18 @@ void writeCollisionEvalJson(const CollisionEvalResult& result, const CollisionEv
                    {"vision_frames", t.vision_frames}, {"ft_frames", t.ft_frames},
                    {"any_detection", t.any_detection}, {"object_moved_m", t.object_moved_m},
                    {"peak_force_n", t.peak_force_n}, {"ft_missed", t.ft_missed},
-                   {"vision_caught", t.vision_caught}, {"message", t.message}});
+                   {"vision_caught", t.vision_caught}, {"touched", t.touched},
+                   {"longest_vision_run", t.longest_vision_run},
+                   {"message", t.message}});
     return a;
   };
   writeJsonFile(file,
                 Json{{"displacement", displacement},
                      {"angle", angle},
                      {"false_positive_rate", result.false_positive_rate},
+                     {"false_positive_rate_confirmed", result.false_positive_rate_confirmed},
+                     {"confirm_frames", config.confirm_frames},
+                     {"approaches_with_contact", result.approaches_with_contact},
                      {"ft_missed", result.ft_missed},
                      {"ft_missed_caught_by_vision", result.ft_missed_caught_by_vision},
                      {"pushes", result.pushes},
@@ -467,6 +518,8 @@ void writeCollisionEvalJson(const CollisionEvalResult& result, const CollisionEv
                        {"objects", config.objects_dir.empty() ? std::string("procedural")
                                                               : config.objects_dir.string()},
                        {"count", config.count},
+                       {"window", config.window_from_object ? "object" : "fixed"},
+                       {"min_photometric_support", config.monitor.detector.min_photometric_support},
                        {"flow", config.monitor.flow.method == collision::FlowMethod::kDis ? "dis"
                                                                                            : "farneback"}}}});
 }

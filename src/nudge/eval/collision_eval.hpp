@@ -9,7 +9,8 @@
 //     sight, towards the camera so that the object does not sink into the table);
 // (c) false positives: approaches_per_trial approaches towards an object that stop 1-3 cm short,
 //     the head panning and tilting during the approach; every frame checked; the rate of
-//     approaches with any detection;
+//     approaches with any detection before the hand touched an object (truth: a palm that
+//     brushes a tall object makes a real contact, counted in approaches_with_contact);
 // (d) light pushes: the hand pushes the object 3 cm on; among the pushes in which the wrist force
 //     stayed below the F/T threshold although the object moved (the F/T sensor alone misses
 //     them), how many vision caught;
@@ -71,9 +72,23 @@ struct CollisionEvalConfig {
   double push_beyond_contact_m = 0.03;
   /// (d): the object counts as pushed when it moved more than this [m].
   double pushed_min_m = 0.005;
+  /// (c): an approach has touched an object once the hand is in contact with one
+  /// (World::objectsTouchingHand) or any object has moved this far since it began (truth) [m];
+  /// detections from then on are not false (1 mm: above settling jitter, below the 2 mm that
+  /// Table 6.3 detects).
+  double contact_moved_m = 0.001;
+  /// (c): the false-positive rate is also given for detections confirmed over this many
+  /// consecutive frames, the rule by which the grasp executor reacts to vision alone
+  /// (robot::GraspExecutorConfig::vision_confirm_frames).
+  int confirm_frames = 2;
   double frame_period_s = 1.0 / 30.0;  ///< monitor rate during moves (30 frames/s)
   bool run_sensitivity = true, run_angle = true, run_false_positives = true, run_pushes = true;
   robot::CollisionMonitorConfig monitor;
+  /// Size the monitor's window for each approach from the approached object's largest extent
+  /// (of its bounding box, axis-aligned in W), as the grasp executor does from the object's
+  /// points (§5.1.3 footnote 2: "the size of the object in the image can be estimated from its
+  /// maximal extent"); false = monitor.object_extent_m for every object.
+  bool window_from_object = true;
   CollisionEvalFrameObserver frame_observer;  ///< empty = none
   /// Empty string if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
@@ -133,10 +148,14 @@ struct MotionTrial {
   int ft_frames = 0;        ///< frames with an F/T detection
   bool any_detection = false;
   // pushes only:
-  double object_moved_m = 0;  ///< truth: how far the object moved
+  double object_moved_m = 0;  ///< truth: how far the object moved (approaches: any object)
   double peak_force_n = 0;
   bool ft_missed = false;     ///< pushed, F/T never above its threshold
   bool vision_caught = false; ///< vision fired after the object started moving
+  /// approaches only: the hand touched an object or one moved by >= contact_moved_m; frames
+  /// from then on are not counted in vision_frames / ft_frames.
+  bool touched = false;
+  int longest_vision_run = 0;  ///< approaches only: most consecutive vision frames (before contact)
   std::string message;
 };
 
@@ -145,7 +164,11 @@ struct CollisionEvalResult {
   std::vector<std::pair<double, double>> displacement_rate;  ///< (mm, detection rate)
   std::vector<std::pair<double, double>> angle_rate;         ///< (deg, detection rate)
   double jaw_accuracy = 0;  ///< detected trials of (a) and (b) naming the facing jaw
+  /// Approaches with a detection (vision or F/T) while no object had moved, of all approaches.
   double false_positive_rate = 0;
+  int approaches_with_contact = 0;  ///< approaches that moved an object (MotionTrial::touched)
+  /// ... with F/T or with vision on confirm_frames consecutive frames (the executor's reaction).
+  double false_positive_rate_confirmed = 0;
   int ft_missed = 0;
   int ft_missed_caught_by_vision = 0;
   int pushes = 0;
