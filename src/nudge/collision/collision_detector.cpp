@@ -37,8 +37,8 @@ cv::Mat toGrey(const cv::Mat& image) {
 double bilinear(const cv::Mat& grey, double x, double y) {
   x = std::clamp(x, 0.0, grey.cols - 1.0);
   y = std::clamp(y, 0.0, grey.rows - 1.0);
-  const int x0 = std::min(static_cast<int>(x), grey.cols - 2 < 0 ? 0 : grey.cols - 2);
-  const int y0 = std::min(static_cast<int>(y), grey.rows - 2 < 0 ? 0 : grey.rows - 2);
+  const int x0 = std::min(static_cast<int>(x), std::max(0, grey.cols - 2));
+  const int y0 = std::min(static_cast<int>(y), std::max(0, grey.rows - 2));
   const int x1 = std::min(x0 + 1, grey.cols - 1), y1 = std::min(y0 + 1, grey.rows - 1);
   const double ax = x - x0, ay = y - y0;
   const unsigned char* r0 = grey.ptr<unsigned char>(y0);
@@ -699,15 +699,18 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     }
   }
 
+  // The tests of §5.1.3 (a_i / n_i > 0.5, enough window vectors) and the hand-coupled one.
+  auto passesWindowTests = [&](const FlowMotion& m) {
+    return m.window_fraction > config.min_window_fraction && m.a >= config.min_cluster_vectors &&
+           !m.hand_coupled;
+  };
   // Photometric confirmation (CollisionConfig::min_photometric_support) of the motions that
-  // pass the window tests: does the flow explain the image change better than the ego-motion?
+  // pass them: does the flow explain the image change better than the ego-motion?
   if (have_images) {
     std::vector<char> candidate(static_cast<size_t>(num_groups), 0);
     bool any = false;
     for (int g = 0; g < num_groups; ++g) {
-      const FlowMotion& m = r.motions[static_cast<size_t>(g)];
-      candidate[static_cast<size_t>(g)] = m.window_fraction > config.min_window_fraction &&
-                                          m.a >= config.min_cluster_vectors && !m.hand_coupled;
+      candidate[static_cast<size_t>(g)] = passesWindowTests(r.motions[static_cast<size_t>(g)]);
       any = any || candidate[static_cast<size_t>(g)];
     }
     if (any) {
@@ -756,9 +759,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // most window vectors (ties: the larger window fraction) is the collision.
   for (int g = 0; g < num_groups; ++g) {
     FlowMotion& m = r.motions[static_cast<size_t>(g)];
-    m.collision = m.window_fraction > config.min_window_fraction &&
-                  m.a >= config.min_cluster_vectors && !m.hand_coupled &&
-                  !(m.photometric_support < config.min_photometric_support);
+    m.collision =
+        passesWindowTests(m) && !(m.photometric_support < config.min_photometric_support);
     if (!m.collision) continue;
     if (r.colliding_motion < 0) {
       r.colliding_motion = g;

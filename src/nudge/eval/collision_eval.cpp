@@ -126,10 +126,10 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
   move.speed_m_per_s = speed_m_per_s;
   monitor.reset();
   // Truth for the false-positive count: how far any object has moved since the move began.
-  std::vector<std::pair<int, Eigen::Vector3d>> start;
+  std::vector<Eigen::Vector3d> start;
   if (moved_m != nullptr)
     for (const sim::GroundTruthObject& other : world.objects())
-      start.emplace_back(other.instance, other.X_WO.translation());
+      start.push_back(other.X_WO.translation());
   const double t0 = world.time();
   const double duration = approach_m / speed_m_per_s;
   int phase = 0;
@@ -150,9 +150,11 @@ HandBesideObject approach(sim::World& world, sim::SimRobot& robot, robot::Collis
         if (observer != nullptr && *observer) (*observer)(phase_name, seed, frame, r);
         if (results != nullptr) results->push_back(r);
         if (moved_m != nullptr) {
+          // One snapshot per frame (objects() keeps its order), not one per object.
+          const std::vector<sim::GroundTruthObject> now = world.objects();
           double moved = 0;
-          for (const auto& [instance, p0] : start)
-            moved = std::max(moved, (findObject(world, instance).X_WO.translation() - p0).norm());
+          for (std::size_t j = 0; j < start.size() && j < now.size(); ++j)
+            moved = std::max(moved, (now[j].X_WO.translation() - start[j]).norm());
           moved_m->push_back(moved);
         }
         if (touching != nullptr) touching->push_back(!world.objectsTouchingHand().empty());
