@@ -267,6 +267,35 @@ PushPlan farPlan() {
 
 // Blocked everywhere: the retries stop after max_descent_retries and the hand slides; it never
 // loops and ends parked.
+// (d) With the jaws open 8 cm (the segmentation episode's push) the 8.5-cm tuna can jams
+// between them; the hand lets go and backs off before going up, so the can stays on the table.
+// Without that release the hand carries the can up and out of the scene (YCB spread seed 501).
+TEST(PushExecutor, AJammedCanIsLetGoBeforeTheHandGoesUp) {
+  for (bool release : {true, false}) {
+    SCOPED_TRACE(release ? "release before lift" : "straight up");
+    auto world = spreadWorld(501, {"007_tuna_fish_can"}, 0.0, 0.0);
+    const double table_z = world->environment().table_center_W.z();
+    const PushPlan plan = planPush(truthHypothesis(world->objects()[0], table_z), {});
+    ASSERT_TRUE(plan.valid) << plan.reason;
+    PushExecutorConfig config;
+    config.gripper_width_m = 0.08;
+    config.release_before_lift = release;
+    sim::SimRobot robot(*world);
+    const PushExecutionResult result = executePush(robot, plan, config);
+    EXPECT_EQ(result.outcome, PushExecutionResult::Outcome::kPushed) << result.message;
+    world->settle(1.0);
+    const GroundTruthObject can = world->objects()[0];
+    const double above_table_m = centreW(can).z() - table_z;
+    if (release) {
+      EXPECT_LT(above_table_m, 0.03) << "the can left the table";
+      EXPECT_TRUE(world->objectsTouchingHand().empty());
+      expectParked(robot);
+    } else {
+      EXPECT_GT(above_table_m, 0.1) << "the can was expected to ride up with the jaws";
+    }
+  }
+}
+
 TEST(PushExecutor, RetriesAreBoundedAndEndInASlide) {
   AlwaysBlockedRobot robot;
   PushExecutorConfig config;

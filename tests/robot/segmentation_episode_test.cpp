@@ -1,14 +1,18 @@
 // The episode's width test for abandoning objects the gripper cannot hold
 // (EpisodeConfig::max_object_width_m): narrowestHorizontalWidth against closed-form widths, and
-// the validation of the new options.
+// the validation of the new options. In the world: a push that moved nothing is not repeated
+// along the same direction after the restart that follows it.
 
 #include "nudge/robot/segmentation_episode.hpp"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
 
 #include "nudge/core/rng.hpp"
+#include "nudge/sim/sim_robot.hpp"
+#include "nudge/sim/world.hpp"
 
 namespace nudge::robot {
 namespace {
@@ -56,6 +60,34 @@ TEST(EpisodeConfig, AbandoningOptionsAreValidated) {
   c.max_object_width_m = 0.085;
   c.max_abandoned_pushes = -1;
   EXPECT_NE(c.validate().find("max_abandoned_pushes"), std::string::npos);
+}
+
+// The YCB power drill alone (spread seed 1601): the first push lands the hand on the drill's
+// body, it slides over it and nothing moves; the restart makes new hypotheses of the same drill
+// (new ids). The next push must come from another direction (> 60 deg away), not repeat the
+// failed one, as it did when failed directions were remembered per tracked hypothesis id only.
+TEST(SegmentationEpisode, APushThatMovedNothingIsNotRepeatedAfterARestart) {
+  sim::SceneConfig c;
+  c.seed = 1601;
+  c.objects_dir = std::filesystem::path(NUDGE_SHARED_DIR) / "assets" / "ycb";
+  c.layout = sim::Layout::kSpread;
+  c.object_ids = {"035_power_drill"};
+  auto world = sim::World::create(c);
+  sim::SimRobot robot(*world);
+  sim::SimCamera camera(*world);
+  EpisodeConfig config;
+  config.num_pushes = 2;
+  const EpisodeResult r = runSegmentationEpisode(robot, camera, config);
+  ASSERT_EQ(r.pushes.size(), 2u) << r.message;
+  const PushRecord& first = r.pushes[0];
+  const PushRecord& second = r.pushes[1];
+  ASSERT_FALSE(first.update.scene_changed) << "precondition: " << first.update.message;
+  ASSERT_TRUE(first.restarted);
+  ASSERT_LT((second.plan.object_center_W - first.plan.object_center_W).head<2>().norm(), 0.04)
+      << "precondition: the second push is of the same drill";
+  EXPECT_LT(second.plan.direction_W.dot(first.plan.direction_W), 0.5)
+      << "first " << first.plan.direction_W.transpose() << ", second "
+      << second.plan.direction_W.transpose();
 }
 
 }  // namespace

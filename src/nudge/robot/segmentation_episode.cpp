@@ -293,9 +293,24 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
   analysis.begin(camera.capture());
 
   RgbdFrame latest = analysis.initialFrame();
-  // Directions in which pushes of the tracked hypothesis failed_id did not move it.
-  int failed_id = -1;
-  std::vector<Eigen::Vector3d> failed_directions;
+  // Pushes that did not move what they pushed, by where it was: hypothesis ids change with every
+  // restart, while an object that did not move is still where it was (the power drill, seen
+  // anew after each restart, was pushed along the same blocked direction every time).
+  struct FailedPush {
+    Eigen::Vector3d center_W;
+    Eigen::Vector3d direction_W;
+  };
+  std::vector<FailedPush> failed_pushes;
+  // The directions of failed pushes of an object within kSameObjectM of `center_W` (horizontally:
+  // less than the 2 cm noise threshold of §3.3.4 plus the centroid shift of a hypothesis made
+  // anew from another part of the same object).
+  constexpr double kSameObjectM = 0.04;
+  const auto failedDirections = [&](const Eigen::Vector3d& center_W) {
+    std::vector<Eigen::Vector3d> out;
+    for (const FailedPush& f : failed_pushes)
+      if ((f.center_W - center_W).head<2>().norm() < kSameObjectM) out.push_back(f.direction_W);
+    return out;
+  };
   bool restarted_before = false;  // new hypotheses were made since the last push
   // Pushes spent on objects abandoned as too wide are given back, up to max_abandoned_pushes.
   int given_back = 0, since_abandoned = 0;
@@ -325,9 +340,8 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
     }
     const OrganizedCloud scene_now = makeOrganizedCloud(latest, config.segmenter.cloud);
     for (std::size_t c = 0; c < candidates.size() && !rec.plan.valid; ++c) {
-      const std::vector<Eigen::Vector3d>& failed =
-          candidates[c].id == failed_id ? failed_directions : std::vector<Eigen::Vector3d>{};
-      rec.plan = planClearPush(candidates[c], scene_now.cloud, config.planner, failed);
+      rec.plan = planClearPush(candidates[c], scene_now.cloud, config.planner,
+                               failedDirections(candidates[c].centroid_W));
       rec.target = labels[c];
       if (!rec.plan.valid) rec.skipped.push_back(labels[c] + ": " + rec.plan.reason);
     }
@@ -357,15 +371,13 @@ EpisodeResult runSegmentationEpisode(Robot& robot, Camera& camera, const Episode
     rec.after = camera.capture();
     latest = rec.after;
     analysis.analyse(rec);
-    // Remember a direction that did not move the pushed tracked hypothesis.
-    if (rec.target.rfind("tracked ", 0) == 0) {
-      const int pushed = rec.plan.hypothesis_id;
+    // Remember a direction that did not move the pushed hypothesis (initial or tracked).
+    {
       bool moved = false;
       for (const HypothesisUpdate& u : rec.update.updates)
-        moved = moved || (u.id == pushed && u.status == HypothesisUpdate::Status::kMoved);
-      if (pushed != failed_id) failed_directions.clear();
-      failed_id = pushed;
-      if (!moved) failed_directions.push_back(rec.plan.direction_W);
+        moved = moved ||
+                (u.id == rec.plan.hypothesis_id && u.status == HypothesisUpdate::Status::kMoved);
+      if (!moved) failed_pushes.push_back({rec.plan.object_center_W, rec.plan.direction_W});
     }
     ++since_abandoned;
     if (rec.abandoned_id >= 0) {
