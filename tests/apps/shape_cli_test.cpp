@@ -83,9 +83,14 @@ TEST(CompleteCli, CompletesASegmentedObjectAndWritesConsistentFiles) {
   EXPECT_EQ(static_cast<int>(cloud.size()), n["original"].get<int>() + n["mirrored"].get<int>() +
                                                 n["side"].get<int>() + n["bottom"].get<int>());
   EXPECT_GT(n["mirrored"].get<int>(), 0);
-  const auto segmented = nudge::readPointCloudPly(d / "episode" / "segmentation.ply");
-  EXPECT_LE(n["original"].get<int>() + n["outliers_removed"].get<int>(),
-            static_cast<int>(segmented.size()) * 3);  // fused views add at most their points
+  // The fused views add at most their points: the confirmed points of every push's view.
+  int view_points = 0;
+  for (int k = 1; fs::exists(d / "episode" / ("push-" + std::to_string(k))); ++k)
+    view_points += static_cast<int>(
+        nudge::readPointCloudPly(d / "episode" / ("push-" + std::to_string(k)) / "confirmed.ply")
+            .size());
+  EXPECT_GT(view_points, 0);
+  EXPECT_LE(n["original"].get<int>() + n["outliers_removed"].get<int>(), view_points);
   // The support plane is the table: horizontal, below the object.
   const json& normal = j["support_plane"]["normal"];
   EXPECT_GT(normal[2].get<double>(), std::cos(10.0 * M_PI / 180.0));

@@ -1,12 +1,15 @@
 // Tests of the object localizer (recognition/localizer.hpp, thesis §3.5): closed-form cases of the
 // match error on a scene's own points, and in the simulated world: a view learned from the ground
 // truth segmentation of a YCB object is found after the object was moved and turned (pose within
-// 1 cm and 10 deg of the truth) and is not accepted in a scene without the object.
+// 1 cm and 10 deg of the truth) and is not accepted in a scene without the object; a view of a
+// bottle standing matches it lying (tipped states), and a view of it lying finds it standing in
+// the resting state of another view (resting states).
 
 #include "nudge/recognition/localizer.hpp"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -53,6 +56,45 @@ int instanceOf(const sim::World& world, const std::string& id) {
   for (const auto& o : world.objects())
     if (o.asset.id == id) return o.instance;
   return 0;
+}
+
+/// Lays object `k` (a bottle standing upright) on its side: 90 deg about its own x axis (its y
+/// extent becomes the height), its centre 8 cm towards the table centre, resting on the table.
+/// Returns its pose after settling.
+Eigen::Isometry3d layOnSide(sim::World& world, int k) {
+  const sim::GroundTruthObject o = world.objects()[static_cast<std::size_t>(k - 1)];
+  const Eigen::Vector3d c_O = 0.5 * (o.asset.bbox_min + o.asset.bbox_max);
+  const Eigen::Vector3d half = 0.5 * o.asset.extent();
+  const Eigen::Matrix3d R =
+      Eigen::AngleAxisd(M_PI / 2, o.X_WO.linear().col(0)).toRotationMatrix() * o.X_WO.linear();
+  const Eigen::Vector3d c_old = o.X_WO * c_O;
+  const Eigen::Vector3d towards = (Eigen::Vector3d(0.5, 0.0, 0.0) - c_old).normalized();
+  Eigen::Vector3d c_new = c_old + 0.08 * Eigen::Vector3d(towards.x(), towards.y(), 0.0);
+  c_new.z() = world.environment().table_center_W.z() + half.y() + 0.003;
+  Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+  X.linear() = R;
+  X.translation() = c_new - R * c_O;
+  world.setObjectPose(k, X);
+  world.settle(2.0);
+  EXPECT_EQ(world.warningCount(), 0);
+  const Eigen::Isometry3d X_new = world.objects()[static_cast<std::size_t>(k - 1)].X_WO;
+  EXPECT_LT(std::abs(X_new.linear().col(2).z()), 0.2) << "lying";
+  return X_new;
+}
+
+/// Angle between the up directions that two maps of a view give it [deg]: 0 when both leave the
+/// object in the same resting state, whatever their turn about the vertical.
+double tiltBetweenDeg(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+  const Eigen::Vector3d a = A.linear().transpose() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d b = B.linear().transpose() * Eigen::Vector3d::UnitZ();
+  return std::acos(std::clamp(a.dot(b), -1.0, 1.0)) * 180.0 / M_PI;
+}
+
+/// Centroid of a view's points.
+Eigen::Vector3d centroidOf(const PointCloud& c) {
+  Eigen::Vector3d m = Eigen::Vector3d::Zero();
+  for (const auto& q : c.points_W) m += q.cast<double>();
+  return m / static_cast<double>(c.size());
 }
 
 TEST(Localizer, MatchErrorOnTheScenesOwnPointsIsZeroAndInFreeSpaceIsMax) {
@@ -151,6 +193,101 @@ TEST(Localizer, FindsAMovedAndTurnedObjectAndRejectsASceneWithoutIt) {
   std::printf("moved box: error %.2f mm, centroid %.1f mm, %.1f deg; without it: %.2f mm\n",
               r.error_m * 1e3, (r.X_W_V * c - X_true * c).norm() * 1e3,
               rotationAngleDeg((r.X_W_V.inverse() * X_true).linear()), n.error_m * 1e3);
+}
+
+// A view of the mustard bottle standing (YCB spread seed 7), and a scene where the bottle lies
+// on its side elsewhere: the search turns views about the vertical only, so only the view tipped
+// onto a side (LocalizerConfig::try_tipped_states) matches it.
+TEST(Localizer, FindsAStandingViewOfABottleNowLyingOnItsSide) {
+  const std::string target_id = "006_mustard_bottle";
+  auto world =
+      sim::World::create(spreadScene(7, {target_id, "005_tomato_soup_can", "021_bleach_cleanser"}));
+  const int k = instanceOf(*world, target_id);
+  ASSERT_GT(k, 0);
+  const ObjectModel model = modelFromTruth(world->captureFrame(), world->renderInstances(), k);
+  ASSERT_GT(model.views[0].points_W.size(), 300u);
+  const Eigen::Isometry3d X_WO_old = world->objects()[static_cast<std::size_t>(k - 1)].X_WO;
+  const Eigen::Isometry3d X_WO_new = layOnSide(*world, k);
+  const Eigen::Isometry3d X_true = X_WO_new * X_WO_old.inverse();
+  const Eigen::Vector3d c = centroidOf(model.views[0].points_W);
+  LocalizerConfig config;
+  const LocalizationScene scene(world->captureFrame(), config);
+  const LocalizationResult r = localize(model, scene, config);
+  LocalizerConfig upright = config;
+  upright.try_tipped_states = false;
+  const LocalizationResult u = localize(model, scene, upright);
+  std::printf("bottle on its side: tipped %.2f mm (%.1f mm, %.1f deg from the truth, tilt %.1f "
+              "deg), upright starts only %.2f mm (%.1f mm, %.1f deg, tilt %.1f deg)\n",
+              r.error_m * 1e3, (r.X_W_V * c - X_true * c).norm() * 1e3,
+              rotationAngleDeg((r.X_W_V.inverse() * X_true).linear()),
+              tiltBetweenDeg(r.X_W_V, X_true), u.error_m * 1e3,
+              (u.X_W_V * c - X_true * c).norm() * 1e3,
+              rotationAngleDeg((u.X_W_V.inverse() * X_true).linear()), tiltBetweenDeg(u.X_W_V, X_true));
+  // Found, on the bottle (the view's centre within 5 cm of where it truly is now) and with a
+  // clearly smaller error than the upright starts give. Not asserted: the orientation. The
+  // bottle lying is nearly the same shape end over end, and the found pose here is turned by
+  // ~173 deg, 4 cm off along the bottle -- recognized, not localized precisely.
+  ASSERT_EQ(r.best_view, 0) << r.message;
+  EXPECT_TRUE(r.found) << r.message;
+  EXPECT_LT((r.X_W_V * c - X_true * c).norm(), 0.05) << r.message;
+  EXPECT_GT(u.error_m - r.error_m, 0.002) << u.message << " vs " << r.message;
+  EXPECT_FALSE(u.found) << u.message;
+}
+
+// Resting states: a model of the mustard bottle with view 0 standing and view 1 lying (the known
+// transform between them, as a push that toppled it gives), and a scene with the bottle standing
+// elsewhere. View 1 alone, searched in view 0's resting state (LocalizerConfig::
+// try_resting_states), finds it standing.
+TEST(Localizer, AViewOfTheObjectLyingFindsItStandingInTheStateOfAnotherView) {
+  const std::string target_id = "006_mustard_bottle";
+  auto world =
+      sim::World::create(spreadScene(7, {target_id, "005_tomato_soup_can", "021_bleach_cleanser"}));
+  const int k = instanceOf(*world, target_id);
+  ASSERT_GT(k, 0);
+  ObjectModel model = modelFromTruth(world->captureFrame(), world->renderInstances(), k);
+  const Eigen::Isometry3d X_WO_0 = world->objects()[static_cast<std::size_t>(k - 1)].X_WO;
+  const Eigen::Isometry3d X_WO_1 = layOnSide(*world, k);
+  const ObjectModel lying = modelFromTruth(world->captureFrame(), world->renderInstances(), k);
+  ASSERT_GT(lying.views[0].points_W.size(), 300u);
+  ObjectView v1 = lying.views[0];
+  v1.X_MV = X_WO_0 * X_WO_1.inverse();  // view 1's points to where they were at view 0
+  model.views.push_back(v1);
+  ASSERT_EQ(model.validate(), "");
+  // Standing again, turned by 60 deg and 6 cm to the side of where view 0 saw it.
+  Eigen::Isometry3d X_move = Eigen::Isometry3d::Identity();
+  X_move.linear() = Eigen::AngleAxisd(M_PI / 3, Eigen::Vector3d::UnitZ()).matrix();
+  const Eigen::Vector3d p0 = X_WO_0.translation();
+  X_move.translation() = p0 + Eigen::Vector3d(0.0, p0.y() > 0 ? -0.06 : 0.06, 0.0) -
+                         X_move.linear() * p0;
+  world->setObjectPose(k, X_move * X_WO_0);
+  world->settle(2.0);
+  ASSERT_EQ(world->warningCount(), 0);
+  const Eigen::Isometry3d X_WO_2 = world->objects()[static_cast<std::size_t>(k - 1)].X_WO;
+  ASSERT_GT(X_WO_2.linear().col(2).z(), 0.95) << "standing";
+  const Eigen::Isometry3d X_true = X_WO_2 * X_WO_1.inverse();  // view 1's points to now
+  const LocalizationScene scene(world->captureFrame(), LocalizerConfig{});
+
+  LocalizerConfig config;
+  config.try_tipped_states = false;  // the resting states alone
+  const ViewMatch r = localizeView(model, 1, scene, config);
+  LocalizerConfig upright = config;
+  upright.try_resting_states = false;
+  const ViewMatch u = localizeView(model, 1, scene, upright);
+  const Eigen::Vector3d c = centroidOf(v1.points_W);
+  std::printf("lying view, bottle standing: in view 0's state %.2f mm (%.1f mm, %.1f deg, tilt "
+              "%.1f deg), upright only %.2f mm (tilt %.1f deg)\n",
+              r.error_m * 1e3, (r.X_W_V * c - X_true * c).norm() * 1e3,
+              rotationAngleDeg((r.X_W_V.inverse() * X_true).linear()),
+              tiltBetweenDeg(r.X_W_V, X_true), u.error_m * 1e3, tiltBetweenDeg(u.X_W_V, X_true));
+  // Accepted, standing (the up direction within 10 deg of the truth's) and on the bottle (the
+  // view's centre within 5 cm). Not asserted: the turn about the vertical -- the bottle's front
+  // and back labels are alike, and the pose found is turned by ~177 deg, 4 cm off -- nor a gain
+  // over the upright search, which here converges to the same pose (colour ICP crosses the 90 deg
+  // along the label). In eval recognition the resting states changed F1 by +0.001.
+  ASSERT_TRUE(r.aligned) << r.message;
+  EXPECT_LT(r.error_m, config.accept_max_error_m);
+  EXPECT_LT(tiltBetweenDeg(r.X_W_V, X_true), 10.0);
+  EXPECT_LT((r.X_W_V * c - X_true * c).norm(), 0.05);
 }
 
 TEST(Localizer, InvalidConfigAndViewIndexThrow) {

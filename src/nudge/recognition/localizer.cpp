@@ -1,5 +1,6 @@
 #include "nudge/recognition/localizer.hpp"
 
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -9,6 +10,59 @@
 #include "nudge/segmentation/verification.hpp"
 
 namespace nudge {
+namespace {
+
+/// The resting states to try view `k` in (header, LocalizerConfig::try_resting_states): the
+/// rigid maps of its points (learning W) to where they were at view j, X_MV_j^-1 X_MV_k, for every
+/// view j with a known transform, identity first; states whose up direction (world z pulled back
+/// into the view) lies within min_resting_state_tilt_rad of one already listed are the same state
+/// turned about the vertical, which the search covers.
+std::vector<Eigen::Isometry3d> restingStates(const ObjectModel& model, int k,
+                                             const LocalizerConfig& config) {
+  std::vector<Eigen::Isometry3d> states{Eigen::Isometry3d::Identity()};
+  const ObjectView& vk = model.views[static_cast<std::size_t>(k)];
+  if (!config.try_resting_states || !vk.transform_known) return states;
+  std::vector<Eigen::Vector3d> ups{Eigen::Vector3d::UnitZ()};
+  for (const ObjectView& vj : model.views) {
+    if (!vj.transform_known) continue;
+    const Eigen::Isometry3d X = vj.X_MV.inverse() * vk.X_MV;
+    const Eigen::Vector3d up = X.linear().transpose() * Eigen::Vector3d::UnitZ();
+    bool known = false;
+    for (const Eigen::Vector3d& u : ups)
+      known = known || std::acos(std::clamp(u.dot(up), -1.0, 1.0)) < config.min_resting_state_tilt_rad;
+    if (known) continue;
+    ups.push_back(up);
+    states.push_back(X);
+  }
+  return states;
+}
+
+/// The view `points` tipped onto a side: turned by +-90 deg about each of its horizontal
+/// principal axes, through its centroid (header, LocalizerConfig::try_tipped_states).
+std::vector<Eigen::Isometry3d> tippedStates(const PointCloud& points) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : points.points_W) c += p.cast<double>();
+  c /= static_cast<double>(points.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (const auto& p : points.points_W) {
+    const Eigen::Vector2d d = p.cast<double>().head<2>() - c.head<2>();
+    cov += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+  std::vector<Eigen::Isometry3d> out;
+  for (int a = 0; a < 2; ++a) {
+    const Eigen::Vector3d axis(eig.eigenvectors()(0, a), eig.eigenvectors()(1, a), 0.0);
+    for (double angle : {M_PI / 2, -M_PI / 2}) {
+      Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+      X.linear() = Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+      X.translation() = c - X.linear() * c;
+      out.push_back(X);
+    }
+  }
+  return out;
+}
+
+}  // namespace
 
 std::string LocalizerConfig::validate() const {
   std::ostringstream e;
@@ -26,6 +80,8 @@ std::string LocalizerConfig::validate() const {
     e << "min_visible_fraction = " << min_visible_fraction << " must be in [0, 1]";
   else if (!(accept_max_error_m >= 0.0))
     e << "accept_max_error_m = " << accept_max_error_m << " must be >= 0";
+  else if (!(min_resting_state_tilt_rad > 0.0 && min_resting_state_tilt_rad <= M_PI))
+    e << "min_resting_state_tilt_rad = " << min_resting_state_tilt_rad << " must be in (0, pi]";
   else if (max_view_points < min_view_points)
     e << "max_view_points = " << max_view_points << " must be >= min_view_points ("
       << min_view_points << ")";
@@ -99,38 +155,60 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
                   std::to_string(config.min_view_points);
     return out;
   }
-  // Place the view in front of the new camera as it lay in front of its own (a translation only,
-  // so that "vertical" stays vertical for the starts about world z).
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& p : v.points_W.points_W) c += p.cast<double>();
-  c /= static_cast<double>(v.points_W.size());
-  const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
-  Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
-  X_pre.translation() = c_new - c;
-  PointCloud placed = v.points_W.transformed(X_pre);
-  if (static_cast<int>(placed.size()) > config.max_view_points) {
-    const int n = static_cast<int>(placed.size());
-    const int step = (n + config.max_view_points - 1) / config.max_view_points;
-    std::vector<int> keep;
-    for (int i = 0; i < n; i += step) keep.push_back(i);
-    placed = placed.subset(keep);
-  }
-
-  // The relocalization of §3.3.3 without a prior: everything "changed", no push direction.
+  // One search per resting state of the object seen while learning (restingStates()), the
+  // least match error wins.
   const cv::Mat all_changed(scene.cloud().camera.height, scene.cloud().camera.width, CV_8UC1,
                             cv::Scalar(255));
-  // One generator per view (seed and view index), so a view's result does not depend on others.
-  Rng rng(config.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(view) + 1);
-  const RelocalizationResult r = relocalize(placed, scene.cloud(), scene.target(), all_changed,
-                                            Eigen::Vector3d::Zero(), config.search, rng);
-  out.aligned = r.found;
-  out.message = r.message;
-  out.icp_cartesian_error_m = r.mean_cartesian_error_m;
-  out.icp_color_error = r.mean_color_error;
-  out.icp_inliers = r.num_inliers;
-  if (!r.found) return out;
-  out.X_W_V = r.X_new_old * X_pre;
-  out.error_m = matchError(v.points_W.transformed(out.X_W_V), scene, config, &out.visible_fraction);
+  bool first = true;
+  std::vector<Eigen::Isometry3d> states = restingStates(model, view, config);
+  const std::size_t num_resting = states.size();
+  if (config.try_tipped_states)
+    for (const Eigen::Isometry3d& X : tippedStates(v.points_W)) states.push_back(X);
+  RelocalizerConfig tipped_search = config.search;
+  tipped_search.max_windows = std::min(tipped_search.max_windows, config.tipped_windows);
+  for (std::size_t si = 0; si < states.size(); ++si) {
+    const Eigen::Isometry3d& X_state = states[si];
+    // Place the view in front of the new camera as it lay in front of its own (a translation
+    // only, so that "vertical" stays vertical for the starts about world z).
+    const PointCloud turned = v.points_W.transformed(X_state);
+    Eigen::Vector3d c = Eigen::Vector3d::Zero();
+    for (const auto& p : turned.points_W) c += p.cast<double>();
+    c /= static_cast<double>(turned.size());
+    const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
+    Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
+    X_pre.translation() = c_new - c;
+    PointCloud placed = turned.transformed(X_pre);
+    if (static_cast<int>(placed.size()) > config.max_view_points) {
+      const int n = static_cast<int>(placed.size());
+      const int step = (n + config.max_view_points - 1) / config.max_view_points;
+      std::vector<int> keep;
+      for (int i = 0; i < n; i += step) keep.push_back(i);
+      placed = placed.subset(keep);
+    }
+    // The relocalization of §3.3.3 without a prior: everything "changed", no push direction.
+    // One generator per view (seed and view index), so a view's result does not depend on
+    // others.
+    Rng rng(config.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(view) + 1);
+    const RelocalizationResult r =
+        relocalize(placed, scene.cloud(), scene.target(), all_changed, Eigen::Vector3d::Zero(),
+                   si < num_resting ? config.search : tipped_search, rng);
+    if (first) out.message = r.message;
+    first = false;
+    if (!r.found) continue;
+    const Eigen::Isometry3d X_W_V = r.X_new_old * X_pre * X_state;
+    double visible = 0.0;
+    const double error =
+        matchError(v.points_W.transformed(X_W_V), scene, config, &visible);
+    if (out.aligned && error >= out.error_m) continue;
+    out.aligned = true;
+    out.message = r.message;
+    out.icp_cartesian_error_m = r.mean_cartesian_error_m;
+    out.icp_color_error = r.mean_color_error;
+    out.icp_inliers = r.num_inliers;
+    out.X_W_V = X_W_V;
+    out.error_m = error;
+    out.visible_fraction = visible;
+  }
   return out;
 }
 

@@ -27,6 +27,13 @@
 //     max_match_distance_m.
 // The error is the mean cost of the counted points; a pose that hides more than
 // 1 - min_visible_fraction of the view is not a match (error = max_match_distance_m).
+//
+// Resting states. The starts of the search turn a view about the vertical only, but a push often
+// topples a tall box or bottle, so a model's views may show it lying and a new scene standing.
+// A view is therefore also searched in every other resting state the object was seen in while
+// learning (the known transforms between views give them) and, optionally, tipped onto a side;
+// the state with the least match error wins.
+
 
 #include <Eigen/Geometry>
 #include <cstdint>
@@ -89,6 +96,21 @@ struct LocalizerConfig {
   /// its best F1 at 6.25 mm with 3 views and 8 mm with 1 view; a user may
   /// sweep it.
   double accept_max_error_m = 0.0065;
+  /// Try each view also in the other resting states the object was seen in while learning: a
+  /// tall box or bottle that fell over during a push has views of it lying, which the search
+  /// (turns about the vertical only) cannot align with the object standing, and the other way
+  /// round. The known transforms between views (ObjectView::X_MV) give those states; each costs
+  /// one more search.
+  bool try_resting_states = true;
+  /// Two states are one when their up directions differ by less than this [rad] (30 deg: the
+  /// starts about the vertical converge from within ~30 deg, colored_icp_test).
+  double min_resting_state_tilt_rad = 0.5236;
+  /// Try each view also tipped onto a side (+-90 deg about each of its horizontal principal
+  /// axes): the first push often topples a tall box or bottle, so that every view shows it lying
+  /// while a new scene has it standing, or the other way round. The tipped views are searched in
+  /// the tipped_windows best colour windows only.
+  bool try_tipped_states = true;
+  int tipped_windows = 2;
   /// Views with more points are thinned to about this many (every k-th point, in grid order, so
   /// evenly over the view) for the search and its refinement; the match error uses all points.
   /// The refinement's ICP runs on every point of the view, and a large box seen from 0.7 m has
