@@ -268,7 +268,7 @@ PushPlan farPlan() {
 // Blocked everywhere: the retries stop after max_descent_retries and the hand slides; it never
 // loops and ends parked.
 // (d) With the jaws open 8 cm (the segmentation episode's push) the 8.5-cm tuna can jams
-// between them; the hand lets go and backs off before going up, so the can stays on the table.
+// between them; the hand opens 1 cm before going up, so the can stays on the table.
 // Without that release the hand carries the can up and out of the scene (YCB spread seed 501).
 TEST(PushExecutor, AJammedCanIsLetGoBeforeTheHandGoesUp) {
   for (bool release : {true, false}) {

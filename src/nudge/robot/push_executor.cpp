@@ -94,6 +94,7 @@ std::string PushExecutorConfig::validate() const {
     return fault("push_max_force_N", push_max_force_N, "> 0 (infinity disables)");
   if (!nonNegative(slide_press_m)) return fault("slide_press_m", slide_press_m, ">= 0");
   if (!nonNegative(retreat_m)) return fault("retreat_m", retreat_m, ">= 0");
+  if (!nonNegative(release_opening_m)) return fault("release_opening_m", release_opening_m, ">= 0");
   if (!positiveOrInf(slide_max_force_N))
     return fault("slide_max_force_N", slide_max_force_N, "> 0 (infinity disables)");
   if (!nonNegative(gripper_width_m)) return fault("gripper_width_m", gripper_width_m, ">= 0");
@@ -234,13 +235,16 @@ PushExecutionResult executePush(Robot& robot, const PushPlan& plan,
           << mm(horizontalDistance(push_end, push_from)) << ": " << r.message;
     }
 
-    // Let go before going up: an object caged or jammed between the open jaws (a can about as
-    // wide as the opening) would otherwise be carried up with them. Open, back off along the
-    // push, then up.
+    // Let go before going up: an object jammed between the open jaws (a can about as wide as
+    // the opening) would otherwise be carried up with them. Open a little, then up.
     if (config.release_before_lift) {
-      robot.setGripper(std::max(config.gripper_width_m, robot.maxGripperWidth()));
-      const Eigen::Vector3d back = r.end.X_WG.translation() - config.retreat_m * plan.direction_W;
-      r = move.to(back, config.push_speed_m_per_s, kNoLimit);
+      robot.setGripper(std::min(config.gripper_width_m + config.release_opening_m,
+                                robot.maxGripperWidth()));
+      if (config.retreat_m > 0.0) {
+        const Eigen::Vector3d back =
+            r.end.X_WG.translation() - config.retreat_m * plan.direction_W;
+        r = move.to(back, config.push_speed_m_per_s, kNoLimit);
+      }
     }
     // Key point 4: straight up (away from the contact, so without a force limit), then park.
     move.to(above(r.end.X_WG.translation()), config.transit_speed_m_per_s, kNoLimit);

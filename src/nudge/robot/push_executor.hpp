@@ -68,12 +68,14 @@ struct PushExecutorConfig {
   double slide_press_m = 0.004;
   /// Force limit of the slide: 20 N keeps the press from crushing or tipping the object.
   double slide_max_force_N = 20.0;
-  /// After the push or slide, open the jaws fully and back off retreat_m against the push
-  /// direction before going up: an object caged between the open jaws, or jammed between them
-  /// (the 8.5-cm YCB tuna can in an 8-cm opening), is otherwise carried up and out of the scene
-  /// with the hand.
+  /// After the push or slide, open the jaws by release_opening_m (and back off retreat_m against
+  /// the push direction) before going up: an object jammed between the open jaws (the 8.5-cm YCB
+  /// tuna can in an 8-cm opening) is otherwise carried up and out of the scene with the hand.
+  /// 1 cm frees it; opening fully (to 10 cm) and backing off 1 cm also did, but disturbed heap
+  /// neighbours enough to cost YCB heap seed 1 its first-attempt lift in the pipeline.
   bool release_before_lift = true;
-  double retreat_m = 0.01;  ///< [m], see release_before_lift
+  double release_opening_m = 0.01;  ///< [m], see release_before_lift
+  double retreat_m = 0.0;           ///< [m], see release_before_lift
   /// Final gripper opening while pushing: closed (§3.2.2: fingers together form one pusher).
   double gripper_width_m = 0.0;
   /// The believed hand position is sampled into the trajectory this often (30 Hz, a camera's
