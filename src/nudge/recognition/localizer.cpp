@@ -12,6 +12,13 @@
 namespace nudge {
 namespace {
 
+/// Mean of the points of a non-empty cloud.
+Eigen::Vector3d centroid(const PointCloud& points) {
+  Eigen::Vector3d c = Eigen::Vector3d::Zero();
+  for (const auto& p : points.points_W) c += p.cast<double>();
+  return c / static_cast<double>(points.size());
+}
+
 /// The resting states to try view `k` in (header, LocalizerConfig::try_resting_states): the
 /// rigid maps of its points (learning W) to where they were at view j, X_MV_j^-1 X_MV_k, for every
 /// view j with a known transform, identity first; states whose up direction (world z pulled back
@@ -40,9 +47,7 @@ std::vector<Eigen::Isometry3d> restingStates(const ObjectModel& model, int k,
 /// The view `points` tipped onto a side: turned by +-90 deg about each of its horizontal
 /// principal axes, through its centroid (header, LocalizerConfig::try_tipped_states).
 std::vector<Eigen::Isometry3d> tippedStates(const PointCloud& points) {
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  for (const auto& p : points.points_W) c += p.cast<double>();
-  c /= static_cast<double>(points.size());
+  const Eigen::Vector3d c = centroid(points);
   Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
   for (const auto& p : points.points_W) {
     const Eigen::Vector2d d = p.cast<double>().head<2>() - c.head<2>();
@@ -155,8 +160,8 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
                   std::to_string(config.min_view_points);
     return out;
   }
-  // One search per resting state of the object seen while learning (restingStates()), the
-  // least match error wins.
+  // One search per resting state of the object seen while learning (restingStates()) and per
+  // tipped state (tippedStates(), in fewer windows); the least match error wins.
   const cv::Mat all_changed(scene.cloud().camera.height, scene.cloud().camera.width, CV_8UC1,
                             cv::Scalar(255));
   bool first = true;
@@ -171,9 +176,7 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
     // Place the view in front of the new camera as it lay in front of its own (a translation
     // only, so that "vertical" stays vertical for the starts about world z).
     const PointCloud turned = v.points_W.transformed(X_state);
-    Eigen::Vector3d c = Eigen::Vector3d::Zero();
-    for (const auto& p : turned.points_W) c += p.cast<double>();
-    c /= static_cast<double>(turned.size());
+    const Eigen::Vector3d c = centroid(turned);
     const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
     Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
     X_pre.translation() = c_new - c;
