@@ -259,6 +259,44 @@ TEST(World, PushingALightBoxMovesItAndRegistersAForce) {
   EXPECT_EQ(world->warningCount(), 0);
 }
 
+// An object that falls off the table is parked out of view before it reaches the floor, and the
+// others stay where they were. The cracker box of YCB heap seed 9, pushed over the near edge,
+// used to hit the floor and the robot's base and end the pipeline with MuJoCo's "Nan, Inf or
+// huge value in QACC" a second later.
+TEST(World, AnObjectThatFallsOffTheTableIsParkedOutOfView) {
+  SceneConfig c = ycbScene(6, 2);
+  c.object_ids = {"003_cracker_box", "009_gelatin_box"};
+  c.layout = Layout::kSpread;
+  auto world = World::create(c);
+  ASSERT_TRUE(world->objects()[0].on_table);
+  const Eigen::Isometry3d other = world->objects()[1].X_WO;
+  // 5 cm beyond the near edge, 5 cm above the table top: it falls to the floor.
+  const Environment& env = world->environment();
+  Eigen::Isometry3d X = world->objects()[0].X_WO;
+  X.translation().x() = env.table_center_W.x() - env.table_half_size_m.x() - 0.15;
+  X.translation().z() = env.table_center_W.z() + 0.05;
+  world->setObjectPose(1, X);
+  const double t0 = world->time();
+  world->step(static_cast<int>(0.3 / world->timestep()));  // falls 44 cm in 0.3 s
+  const GroundTruthObject box = world->objects()[0];
+  EXPECT_FALSE(box.on_table);
+  EXPECT_LT(box.X_WO.translation().x(), -2.0) << "parked far behind the robot";
+  world->step(static_cast<int>(1.0 / world->timestep()));
+  EXPECT_LT((world->objects()[0].X_WO.translation() - box.X_WO.translation()).norm(), 0.1)
+      << "and it stays there (dropped from 5 cm onto the floor)";
+  EXPECT_LT((world->objects()[1].X_WO.translation() - other.translation()).norm(), 0.005);
+  EXPECT_TRUE(world->objects()[1].on_table);
+  EXPECT_GT(world->time() - t0, 1.2);
+  EXPECT_EQ(world->warningCount(), 0);
+  // Put back on the table, it is in play again: falling a second time parks it again.
+  Eigen::Isometry3d back = box.X_WO;
+  back.translation() = Eigen::Vector3d(env.table_center_W.x() + env.table_half_size_m.x() + 0.15,
+                                       0.0, env.table_center_W.z() + 0.05);
+  world->setObjectPose(1, back);
+  world->step(static_cast<int>(0.3 / world->timestep()));
+  EXPECT_LT(world->objects()[0].X_WO.translation().x(), -2.0);
+}
+
 TEST(World, ForceThresholdStopsAMoveOnContact) {
   SceneConfig c = ycbScene(6, 1);
   c.object_ids = {"003_cracker_box"};

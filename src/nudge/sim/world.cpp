@@ -134,6 +134,9 @@ struct World::Impl {
   Rng scene_rng{1};
   Eigen::Isometry3d calibration = Eigen::Isometry3d::Identity();
   std::vector<bool> on_table;
+  // Once the scene is built, an object that falls off the table is parked (parkFallen()).
+  bool park_fallen = false;
+  std::vector<char> parked;
 
   mjModel* m = nullptr;
   mjData* d = nullptr;
@@ -211,6 +214,7 @@ struct World::Impl {
     for (int i = 0; i < n; ++i) {
       control();
       mj_step(m, d);
+      if (park_fallen) parkFallen();
     }
     checkWarnings();
   }
@@ -267,6 +271,25 @@ struct World::Impl {
     return std::abs(rel.x()) < env.table_half_size_m.x() - 0.01 &&
            std::abs(rel.y()) < env.table_half_size_m.y() - 0.01 && rel.z() > -0.02 &&
            rel.z() < 0.6;
+  }
+
+  // An object whose centre is this far below the table top has fallen off it [m]: 10 cm is
+  // more than any object's half height above the top, so nothing on the table qualifies.
+  static constexpr double kFallenBelowTable_m = 0.10;
+
+  // Parks every object that fell off the table (parkingPose()). The floor below is outside the
+  // task, and a YCB scan's convex pieces hitting it at 3-4 m/s, 0.7 m below the table, can throw
+  // the object back up faster than it fell (a wedge between floor and robot base): YCB heap seed 9
+  // then ended its pipeline with MuJoCo's "Nan, Inf or huge value in QACC" a second later.
+  void parkFallen() {
+    for (int k = 0; k < static_cast<int>(assets.size()); ++k) {
+      if (parked[k]) continue;
+      const Eigen::Vector3d c = objectPose(k) * (0.5 * (assets[k].bbox_min + assets[k].bbox_max));
+      if (c.z() > env.table_center_W.z() - kFallenBelowTable_m) continue;
+      setObjectPose(k, parkingPose(k));
+      parked[k] = 1;
+      on_table[k] = false;
+    }
   }
 
   Eigen::Isometry3d parkingPose(int k) const {
@@ -489,6 +512,9 @@ std::unique_ptr<World> World::create(const SceneConfig& config) {
     if (w.on_table[k]) w.settle.max_speed_m_per_s = std::max(w.settle.max_speed_m_per_s, w.objectSpeed(k, &ang));
   }
   w.settle.sim_time_s = w.d->time;
+  w.parked.assign(w.assets.size(), 0);
+  for (int k = 0; k < static_cast<int>(w.assets.size()); ++k) w.parked[k] = !w.on_table[k];
+  w.park_fallen = true;
   return world;
 }
 
@@ -706,6 +732,7 @@ void World::setObjectPose(int instance, const Eigen::Isometry3d& X_WO) {
   NUDGE_CHECK(instance >= 1 && instance <= static_cast<int>(w.assets.size()),
               "no object with instance ", instance);
   w.setObjectPose(instance - 1, X_WO);
+  if (!w.parked.empty()) w.parked[instance - 1] = 0;  // in play again (parked anew if it falls)
   mj_forward(w.m, w.d);
 }
 

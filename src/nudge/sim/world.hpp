@@ -75,7 +75,10 @@ class World {
   // ---- time -----------------------------------------------------------------------------
   double time() const;
   double timestep() const;
-  /// Advances the physics by n steps (hand and head controllers run every step).
+  /// Advances the physics by n steps (hand and head controllers run every step). An object that
+  /// falls off the table (its centre 10 cm below the top) is parked on the floor far behind the
+  /// robot, out of view, as the heap's spare objects are: the floor is outside the task, and the
+  /// fall onto it could make the simulation unstable. Its GroundTruthObject::on_table is false.
   void step(int n = 1);
   /// Steps until all objects are still (speed < 5 mm/s, angular < 0.05 rad/s) or max_s passes;
   /// returns true if they settled.
@@ -97,7 +100,8 @@ class World {
   Eigen::Isometry3d trueHandPose() const;
   /// The calibration error E: X_WG_believed = X_WG_true * E.
   Eigen::Isometry3d calibrationError() const;
-  /// Moves an object to a pose (tests and evaluations that need a known displacement).
+  /// Moves an object to a pose (tests and evaluations that need a known displacement); a pose
+  /// 10 cm or more below the table top parks it at the next step (step()).
   void setObjectPose(int instance, const Eigen::Isometry3d& X_WO);
   /// Instances of the objects in contact with any part of the hand now (truth, for
   /// evaluations), ascending, each once.
