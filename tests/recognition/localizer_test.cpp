@@ -3,7 +3,8 @@
 // truth segmentation of a YCB object is found after the object was moved and turned (pose within
 // 1 cm and 10 deg of the truth) and is not accepted in a scene without the object; a view of a
 // bottle standing matches it lying (tipped states), and a view of it lying finds it standing in
-// the resting state of another view (resting states).
+// the resting state of another view (resting states); a face laid onto the table, turned away
+// from the camera or sunk into the table contradicts the support.
 
 #include "nudge/recognition/localizer.hpp"
 
@@ -16,6 +17,7 @@
 
 #include "nudge/core/check.hpp"
 #include "nudge/core/pose.hpp"
+#include "nudge/geometry/normals.hpp"
 #include "nudge/sim/world.hpp"
 
 namespace nudge {
@@ -103,7 +105,10 @@ TEST(Localizer, MatchErrorOnTheScenesOwnPointsIsZeroAndInFreeSpaceIsMax) {
     return w.get();
   }();
   const RgbdFrame frame = world.captureFrame();
-  const LocalizerConfig config;
+  // The depth tests alone: the scene's own points include the floor below the table, which the
+  // support test (next test) counts as inside the table.
+  LocalizerConfig config;
+  config.below_support_margin_m = -1.0;
   const LocalizationScene scene(frame, config);
   const PointCloud& all = scene.cloud().cloud;
   std::vector<int> idx;
@@ -123,6 +128,105 @@ TEST(Localizer, MatchErrorOnTheScenesOwnPointsIsZeroAndInFreeSpaceIsMax) {
   EXPECT_NEAR(matchError(alongRay(0.03), scene, config), config.max_match_distance_m, 1e-9);
   matchError(alongRay(-0.05), scene, config, &visible);
   EXPECT_LT(visible, 0.3);
+}
+
+/// The scene points within 4 cm of the table point nearest the image centre's ray, with normals
+/// (k nearest neighbours) facing the camera: a flat face of the table's colour and texture.
+PointCloud tablePatch(const LocalizationScene& scene, const RgbdFrame& frame) {
+  const PointCloud& all = scene.cloud().cloud;
+  const Eigen::Vector4d& plane = scene.supportPlane();
+  int centre = -1;
+  double best = 1e9;
+  for (int i = 0; i < static_cast<int>(all.size()); ++i) {
+    const Eigen::Vector3d q = all.points_W[i].cast<double>();
+    if (std::abs(plane.head<3>().dot(q) + plane[3]) > 0.003) continue;  // on the table only
+    const double d = (all.pixels[i].cast<double>() - Eigen::Vector2d(320, 300)).norm();
+    if (d < best) best = d, centre = i;
+  }
+  std::vector<int> idx;
+  for (int i = 0; i < static_cast<int>(all.size()); ++i) {
+    const Eigen::Vector3d q = all.points_W[i].cast<double>();
+    if ((q - all.points_W[centre].cast<double>()).norm() < 0.04 &&
+        std::abs(plane.head<3>().dot(q) + plane[3]) < 0.005)
+      idx.push_back(i);
+  }
+  PointCloud patch = all.subset(idx);
+  KnnNormalConfig nc;
+  nc.viewpoint_W = frame.X_WC.translation();
+  patch.normals_W = estimateKnnNormals(patch, nc).normals_W;
+  return patch;
+}
+
+// The support tests of the match error, closed form on a flat patch of the table: the patch as
+// it lies (its inside below the table: a face cannot lie on the table with its outside up), the
+// patch turned upside down (every point faces away from the camera: hidden by the object's own
+// body), and the bare points 3 cm below the table (inside it, though the camera cannot see them).
+TEST(Localizer, AFaceOnTheTableAndPointsInsideItContradictTheSupport) {
+  sim::World& world = *[] {
+    static auto w = sim::World::create(spreadScene(4, {"003_cracker_box"}));
+    return w.get();
+  }();
+  const RgbdFrame frame = world.captureFrame();
+  const LocalizerConfig config;
+  const LocalizationScene scene(frame, config);
+  const Eigen::Vector4d& plane = scene.supportPlane();
+  ASSERT_GT(plane.head<3>().dot(Eigen::Vector3d::UnitZ()), 0.99) << "a level table, normal up";
+  const PointCloud patch = tablePatch(scene, frame);
+  ASSERT_GT(patch.size(), 100u);
+  double visible = 0.0;
+  // Without normals the points are on the table's own surface: a perfect match.
+  PointCloud bare = patch;
+  bare.normals_W.clear();
+  EXPECT_LT(matchError(bare, scene, config, &visible), 0.001);
+  EXPECT_GT(visible, 0.99);
+  // With the normals facing the camera (up), the inside is 1.5 cm below the table everywhere.
+  EXPECT_NEAR(matchError(patch, scene, config, &visible), config.max_match_distance_m, 1e-9);
+  EXPECT_GT(visible, 0.99);
+  // Upside down: seen from behind, nothing counts, so no match.
+  PointCloud flipped = patch;
+  for (auto& n : flipped.normals_W) n = -n;
+  EXPECT_NEAR(matchError(flipped, scene, config, &visible), config.max_match_distance_m, 1e-9);
+  EXPECT_LT(visible, 0.05);
+  // Bare points 3 cm below the table: hidden from the camera, but inside the table.
+  PointCloud below = bare;
+  for (auto& q : below.points_W) q -= 0.03f * plane.head<3>().cast<float>();
+  EXPECT_NEAR(matchError(below, scene, config, &visible), config.max_match_distance_m, 1e-9);
+  EXPECT_GT(visible, 0.99);
+  // The test off: the points below are hidden, not counted.
+  LocalizerConfig off = config;
+  off.below_support_margin_m = -1.0;
+  const LocalizationScene scene_off(frame, off);
+  matchError(below, scene_off, off, &visible);
+  EXPECT_LT(visible, 0.05);
+}
+
+// A flat patch of the table learned as an "object" view is not found on the table it came
+// from: every pose that lays it onto the table has its inside below the table or its face
+// turned away. With the view's normals off the localizer finds it there, well below the
+// acceptance threshold -- the false positive of `nudge eval recognition` that a box's wooden
+// side or a can's grey lid gave on a table of their colour.
+TEST(Localizer, AFlatFaceIsNotFoundOnATableOfItsColour) {
+  auto world = sim::World::create(spreadScene(4, {"003_cracker_box"}));
+  const RgbdFrame frame = world->captureFrame();
+  LocalizerConfig config;
+  const LocalizationScene scene(frame, config);
+  ObjectModel model;
+  model.name = "table patch";
+  ObjectView v;
+  v.points_W = tablePatch(scene, frame);
+  v.points_W.normals_W.clear();  // the model stores none; the localizer estimates them
+  v.camera = frame.camera;
+  v.X_WC = frame.X_WC;
+  model.views.push_back(v);
+  const LocalizationResult r = localize(model, scene, config);
+  EXPECT_FALSE(r.found) << r.message;
+  EXPECT_GT(r.error_m, config.accept_max_error_m) << r.message;
+  LocalizerConfig without = config;
+  without.view_normals = false;
+  const LocalizationResult w = localize(model, LocalizationScene(frame, without), without);
+  EXPECT_TRUE(w.found) << w.message;
+  std::printf("table patch of %zu points: error %.2f mm (without the view's normals %.2f mm)\n",
+              v.points_W.size(), r.error_m * 1e3, w.error_m * 1e3);
 }
 
 TEST(Localizer, FindsAMovedAndTurnedObjectAndRejectsASceneWithoutIt) {
@@ -301,6 +405,18 @@ TEST(Localizer, InvalidConfigAndViewIndexThrow) {
   frame.camera.width = 4;
   frame.camera.height = 4;
   EXPECT_THROW(LocalizationScene(frame, bad), Error);
+  LocalizerConfig bad3;
+  bad3.back_facing_cos = 1.5;
+  EXPECT_NE(bad3.validate().find("back_facing_cos"), std::string::npos);
+  LocalizerConfig bad4;
+  bad4.inside_depth_m = -0.01;
+  EXPECT_NE(bad4.validate().find("inside_depth_m"), std::string::npos);
+  LocalizerConfig bad6;
+  bad6.tipped_windows = 0;
+  EXPECT_NE(bad6.validate().find("tipped_windows"), std::string::npos);
+  LocalizerConfig bad5;
+  bad5.below_support_margin_m = std::nan("");
+  EXPECT_NE(bad5.validate().find("below_support_margin_m"), std::string::npos);
 }
 
 }  // namespace

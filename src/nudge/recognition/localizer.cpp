@@ -7,6 +7,8 @@
 #include <sstream>
 
 #include "nudge/core/check.hpp"
+#include "nudge/geometry/normals.hpp"
+#include "nudge/hypotheses/height_filter.hpp"
 #include "nudge/segmentation/verification.hpp"
 
 namespace nudge {
@@ -83,10 +85,18 @@ std::string LocalizerConfig::validate() const {
     e << "occlusion_margin_m = " << occlusion_margin_m << " must be > 0";
   else if (!(min_visible_fraction >= 0.0 && min_visible_fraction <= 1.0))
     e << "min_visible_fraction = " << min_visible_fraction << " must be in [0, 1]";
+  else if (std::isnan(below_support_margin_m))
+    e << "below_support_margin_m must not be NaN (negative disables the support test)";
+  else if (!(inside_depth_m >= 0.0 && inside_depth_m <= 0.1))
+    e << "inside_depth_m = " << inside_depth_m << " must be in [0, 0.1]";
+  else if (!(back_facing_cos >= -1.0 && back_facing_cos <= 1.0))
+    e << "back_facing_cos = " << back_facing_cos << " must be in [-1, 1]";
   else if (!(accept_max_error_m >= 0.0))
     e << "accept_max_error_m = " << accept_max_error_m << " must be >= 0";
   else if (!(min_resting_state_tilt_rad > 0.0 && min_resting_state_tilt_rad <= M_PI))
     e << "min_resting_state_tilt_rad = " << min_resting_state_tilt_rad << " must be in (0, pi]";
+  else if (tipped_windows < 1)
+    e << "tipped_windows = " << tipped_windows << " must be >= 1";
   else if (max_view_points < min_view_points)
     e << "max_view_points = " << max_view_points << " must be >= min_view_points ("
       << min_view_points << ")";
@@ -106,6 +116,10 @@ LocalizationScene::LocalizationScene(const RgbdFrame& frame, const LocalizerConf
   const Eigen::Isometry3f X_CW = cloud_.X_WC.inverse().cast<float>();
   for (std::size_t k = 0; k < depth_.size(); ++k)
     if (cloud_.index[k] >= 0) depth_[k] = (X_CW * cloud_.cloud.points_W[cloud_.index[k]]).z();
+  if (config.below_support_margin_m >= 0.0) {
+    const HeightMap heights = computeHeightMap(frame);
+    if (heights.valid) support_plane_W_ = heights.support_plane_W;
+  }
 }
 
 double matchError(const PointCloud& points_W, const LocalizationScene& scene,
@@ -121,10 +135,23 @@ double matchError(const PointCloud& points_W, const LocalizationScene& scene,
       matchToScene(points_W, oc.cloud, scene.tree(), config.max_match_distance_m, match_config,
                    config.search.num_threads);
   const Eigen::Isometry3d X_CW = oc.X_WC.inverse();
+  const Eigen::Vector3d camera_W = oc.X_WC.translation();
+  const Eigen::Vector4d& support = scene.supportPlane();
+  const bool test_support = config.below_support_margin_m >= 0.0 && !support.isZero();
   double cost = 0.0;
   std::size_t counted = 0;
   for (std::size_t i = 0; i < n; ++i) {
-    const Eigen::Vector3d p_C = X_CW * points_W.points_W[i].cast<double>();
+    const Eigen::Vector3d p_W = points_W.points_W[i].cast<double>();
+    Eigen::Vector3d inside_W = p_W;
+    if (points_W.hasNormals())
+      inside_W -= config.inside_depth_m * points_W.normals_W[i].cast<double>();
+    if (test_support &&
+        support.head<3>().dot(inside_W) + support[3] < -config.below_support_margin_m) {
+      ++counted;  // inside the table: contradiction, seen or not
+      cost += config.max_match_distance_m;
+      continue;
+    }
+    const Eigen::Vector3d p_C = X_CW * p_W;
     const auto uv = oc.camera.project(p_C);
     if (!uv || !oc.camera.contains(*uv)) continue;  // outside the new image: unknown
     const int col = std::clamp(static_cast<int>(std::lround(uv->x() / oc.stride)), 0, oc.width - 1);
@@ -133,11 +160,17 @@ double matchError(const PointCloud& points_W, const LocalizationScene& scene,
     const double z_scene = scene.depthAt(col, row);
     if (z_scene <= 0.0) continue;                                 // no depth there: unknown
     if (p_C.z() > z_scene + config.occlusion_margin_m) continue;  // hidden
-    ++counted;
-    if (p_C.z() < z_scene - config.occlusion_margin_m)  // in free space: contradiction
+    if (p_C.z() < z_scene - config.occlusion_margin_m) {  // in free space: contradiction
+      ++counted;
       cost += config.max_match_distance_m;
-    else
-      cost += std::min(m[i].joint_m, config.max_match_distance_m);
+      continue;
+    }
+    if (points_W.hasNormals()) {  // facing away: hidden by the object's own body
+      const Eigen::Vector3d to_camera = (camera_W - p_W).normalized();
+      if (points_W.normals_W[i].cast<double>().dot(to_camera) < config.back_facing_cos) continue;
+    }
+    ++counted;
+    cost += std::min(m[i].joint_m, config.max_match_distance_m);
   }
   const double fraction = static_cast<double>(counted) / n;
   if (visible_fraction) *visible_fraction = fraction;
@@ -164,6 +197,15 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
   // tipped state (tippedStates(), in fewer windows); the least match error wins.
   const cv::Mat all_changed(scene.cloud().camera.height, scene.cloud().camera.width, CV_8UC1,
                             cv::Scalar(255));
+  // The view's normals, facing its camera, for the test against the support (matchError()).
+  PointCloud view_points = v.points_W;
+  if (config.view_normals) {
+    KnnNormalConfig normal_config;
+    normal_config.viewpoint_W = v.X_WC.translation();
+    normal_config.max_radius_m = 0.02;
+    normal_config.num_threads = config.search.num_threads;
+    view_points.normals_W = estimateKnnNormals(view_points, normal_config).normals_W;
+  }
   bool first = true;
   std::vector<Eigen::Isometry3d> states = restingStates(model, view, config);
   const std::size_t num_resting = states.size();
@@ -200,8 +242,7 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
     if (!r.found) continue;
     const Eigen::Isometry3d X_W_V = r.X_new_old * X_pre * X_state;
     double visible = 0.0;
-    const double error =
-        matchError(v.points_W.transformed(X_W_V), scene, config, &visible);
+    const double error = matchError(view_points.transformed(X_W_V), scene, config, &visible);
     if (out.aligned && error >= out.error_m) continue;
     out.aligned = true;
     out.message = r.message;

@@ -18,10 +18,15 @@
 // thresholded is therefore computed over the whole view at the final pose, with the points that
 // the new image cannot show left out: each point is projected into the new camera and compared
 // with the scene's depth there --
+//   * below the support surface (the table) by more than below_support_margin_m, or with the
+//     object's inside there (inside_depth_m behind the point against its normal): in solid
+//     matter, a contradiction whether the camera could see it or not: cost = max_match_distance_m;
 //   * in front of the observed surface by more than occlusion_margin_m: the view claims matter
 //     where the camera sees through free space, a contradiction: cost = max_match_distance_m;
 //   * behind it by more than occlusion_margin_m: hidden (by clutter, or by the object itself in
 //     its new pose, a face turned away): not counted;
+//   * facing away from the new camera (its normal, back_facing_cos): hidden by the object's own
+//     body: not counted;
 //   * otherwise: its joint (position + colour) distance to the nearest scene point
 //     (verification.hpp's matchToScene, the colour weights of colored ICP), truncated at
 //     max_match_distance_m.
@@ -90,12 +95,35 @@ struct LocalizerConfig {
   /// can bury most of the view behind a surface. 0.3: an object turned by 90 deg still shows
   /// about half of a view's faces, partly occluded by clutter.
   double min_visible_fraction = 0.3;
+  /// A point more than this below the scene's support surface (the table, found as the
+  /// pushability filter finds it, computeHeightMap()) is inside solid material: it counts as a
+  /// contradiction, like one in free space, although the camera cannot see it [m]. Without this a
+  /// view laid flat onto the table -- the top of a can, a face of a box -- matches the table's
+  /// own surface and hides the rest of the object below it. Negative disables the test.
+  double below_support_margin_m = 0.01;
+  /// The test takes each point this far inside the object, behind its surface against its
+  /// normal (estimated on the view, facing the camera it was learned by) [m]: a face laid onto
+  /// the table with its outside up has its inside below, while a side standing on the table
+  /// keeps its inside level with it. 1.5 cm: a face up must lie 5 mm above the table to pass,
+  /// which the flattest YCB object lying down (the scissors, ~1 cm) does. 0 tests the points.
+  double inside_depth_m = 0.015;
+  /// A view point whose normal makes a cosine below this with the direction to the new camera
+  /// faces away from it: hidden by the object's own body, not counted (unless in free space).
+  /// A face put upside down onto a surface of its colour -- a box's side onto a table of its
+  /// wood -- then shows nothing and fails min_visible_fraction. -0.2 (101 deg) leaves the sides
+  /// seen edge-on, whose normals scatter about 90 deg, counted.
+  double back_facing_cos = -0.2;
+  /// Estimate the view's normals (k nearest neighbours, facing the camera it was learned by) for
+  /// the inside and back-facing tests; without them the tests use the points alone.
+  bool view_normals = true;
   /// A view is recognized when its match error is at most this [m]. The right object at the
-  /// right pose gives 2-8 mm (depth noise, grid spacing, faces the view shows differently), the
-  /// best wrong match 3-13 mm; `nudge eval recognition` on 10 YCB objects (seed 1, spread) had
-  /// its best F1 at 6.25 mm with 3 views and 8 mm with 1 view; a user may
-  /// sweep it.
-  double accept_max_error_m = 0.0065;
+  /// right pose gives 2-6 mm (depth noise, grid spacing, faces the view shows differently; up to
+  /// 10 mm for large boxes seen from other sides), the best wrong match 2-15 mm; the frames of
+  /// `nudge eval recognition` (19 learned YCB objects, 5 scenes with and 5 without each) have
+  /// their best F1 at 4.75-5 mm with 1-5 views (0.873 with 3; 0.860 at 5.5 mm). The default
+  /// sits a little above, as a bottle found lying in the state of a standing view, or the other
+  /// way round, gives 5.1-5.3 mm (localizer_test, other scenes); a user may sweep it.
+  double accept_max_error_m = 0.0055;
   /// Try each view also in the other resting states the object was seen in while learning: a
   /// tall box or bottle that fell over during a push has views of it lying, which the search
   /// (turns about the vertical only) cannot align with the object standing, and the other way
@@ -141,12 +169,16 @@ class LocalizationScene {
   float depthAt(int col, int row) const {
     return depth_[static_cast<std::size_t>(row) * cloud_.width + col];
   }
+  /// The support plane (n, d) with n^T p_W + d = height above it, or zero if the frame showed
+  /// none (HeightMap::support_plane_W).
+  const Eigen::Vector4d& supportPlane() const { return support_plane_W_; }
 
  private:
   OrganizedCloud cloud_;
   std::unique_ptr<ColoredIcpTarget> target_;
   std::unique_ptr<KdTree3f> tree_;
   std::vector<float> depth_;
+  Eigen::Vector4d support_plane_W_ = Eigen::Vector4d::Zero();
 };
 
 /// Outcome for one view.
