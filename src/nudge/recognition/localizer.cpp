@@ -213,6 +213,13 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
     for (const Eigen::Isometry3d& X : tippedStates(v.points_W)) states.push_back(X);
   RelocalizerConfig tipped_search = config.search;
   tipped_search.max_windows = std::min(tipped_search.max_windows, config.tipped_windows);
+  // Fewer windows, fewer starts: keep the same share of them after the coarse iterations (16 of
+  // 64 starts in 8 windows -> 4 of 16 in 2), else every tipped start runs all its iterations;
+  // and refine one finalist. localizer_bench 2.23 -> 1.83 s per view on one thread; the eval's
+  // frames give the same F1 with 3-5 views (0.873), 0.860 -> 0.854 with one.
+  tipped_search.search_keep = std::max(
+      1, config.search.search_keep * tipped_search.max_windows / config.search.max_windows);
+  tipped_search.num_finalists = 1;
   for (std::size_t si = 0; si < states.size(); ++si) {
     const Eigen::Isometry3d& X_state = states[si];
     // Place the view in front of the new camera as it lay in front of its own (a translation
