@@ -233,6 +233,28 @@ TEST(HeightFilter, IsDeterministic) {
   EXPECT_EQ(cv::norm(a.height_m, b.height_m, cv::NORM_INF, a.height_m == a.height_m), 0.0);
 }
 
+// The plane alone (frameSupportPlane, used by the localizer) is the height map's plane, bit for
+// bit, with and without a pose; a frame without depth gives the same failure, a broken one throws.
+TEST(HeightFilter, SupportPlaneAloneIsTheHeightMapsPlane) {
+  const SyntheticScene scene;
+  cv::Mat surfaces;
+  for (const bool pose_known : {true, false}) {
+    const RgbdFrame frame = scene.render(&surfaces, pose_known);
+    const HeightMap map = computeHeightMap(frame);
+    const SupportPlaneFit plane = frameSupportPlane(frame);
+    ASSERT_TRUE(plane.valid) << plane.failure;
+    EXPECT_EQ(plane.plane_W, map.support_plane_W);
+    EXPECT_EQ(plane.fraction, map.support_fraction);
+  }
+  RgbdFrame empty = scene.render(&surfaces, true);
+  empty.depth_m.setTo(0.0f);
+  const SupportPlaneFit none = frameSupportPlane(empty);
+  EXPECT_FALSE(none.valid);
+  EXPECT_TRUE(none.plane_W.isZero());
+  EXPECT_EQ(none.failure, computeHeightMap(empty).failure);
+  EXPECT_THROW(frameSupportPlane(RgbdFrame{}), Error);
+}
+
 TEST(HeightFilter, BadInputIsRefusedOrInvalid) {
   const SyntheticScene scene;
   cv::Mat surfaces;

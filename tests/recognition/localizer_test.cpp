@@ -60,6 +60,12 @@ int instanceOf(const sim::World& world, const std::string& id) {
   return 0;
 }
 
+/// YCB spread seed 7: the mustard bottle standing, the soup can and the bleach bottle.
+std::unique_ptr<sim::World> mustardScene() {
+  return sim::World::create(
+      spreadScene(7, {"006_mustard_bottle", "005_tomato_soup_can", "021_bleach_cleanser"}));
+}
+
 /// Lays object `k` (a bottle standing upright) on its side: 90 deg about its own x axis (its y
 /// extent becomes the height), its centre 8 cm towards the table centre, resting on the table.
 /// Returns its pose after settling.
@@ -303,10 +309,8 @@ TEST(Localizer, FindsAMovedAndTurnedObjectAndRejectsASceneWithoutIt) {
 // on its side elsewhere: the search turns views about the vertical only, so only the view tipped
 // onto a side (LocalizerConfig::try_tipped_states) matches it.
 TEST(Localizer, FindsAStandingViewOfABottleNowLyingOnItsSide) {
-  const std::string target_id = "006_mustard_bottle";
-  auto world =
-      sim::World::create(spreadScene(7, {target_id, "005_tomato_soup_can", "021_bleach_cleanser"}));
-  const int k = instanceOf(*world, target_id);
+  auto world = mustardScene();
+  const int k = instanceOf(*world, "006_mustard_bottle");
   ASSERT_GT(k, 0);
   const ObjectModel model = modelFromTruth(world->captureFrame(), world->renderInstances(), k);
   ASSERT_GT(model.views[0].points_W.size(), 300u);
@@ -343,10 +347,8 @@ TEST(Localizer, FindsAStandingViewOfABottleNowLyingOnItsSide) {
 // elsewhere. View 1 alone, searched in view 0's resting state (LocalizerConfig::
 // try_resting_states), finds it standing.
 TEST(Localizer, AViewOfTheObjectLyingFindsItStandingInTheStateOfAnotherView) {
-  const std::string target_id = "006_mustard_bottle";
-  auto world =
-      sim::World::create(spreadScene(7, {target_id, "005_tomato_soup_can", "021_bleach_cleanser"}));
-  const int k = instanceOf(*world, target_id);
+  auto world = mustardScene();
+  const int k = instanceOf(*world, "006_mustard_bottle");
   ASSERT_GT(k, 0);
   ObjectModel model = modelFromTruth(world->captureFrame(), world->renderInstances(), k);
   const Eigen::Isometry3d X_WO_0 = world->objects()[static_cast<std::size_t>(k - 1)].X_WO;

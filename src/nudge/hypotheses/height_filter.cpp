@@ -6,6 +6,7 @@
 #include <opencv2/imgproc.hpp>
 #include <optional>
 #include <sstream>
+#include <utility>
 
 #include "nudge/core/check.hpp"
 #include "nudge/core/rng.hpp"
@@ -202,7 +203,94 @@ void addLocalHeightAtScale(const cv::Mat& height, const cv::Mat& context, int bi
   }
 }
 
+/// The support plane of a validated frame (file comment of computeHeightMap()), with the samples
+/// and inliers the height map goes on from; `failure` says why there is none.
+struct SupportFit {
+  Samples samples;
+  PlaneCandidate support;
+  std::string failure;  ///< empty if a support was found
+};
+
+SupportFit fitSupport(const RgbdFrame& frame, const HeightFilterConfig& config) {
+  SupportFit out;
+  const double width_scale = frame.depth_m.cols / kReferenceWidth;
+  const Eigen::Vector3d o_W = frame.X_WC.translation();
+
+  // Support plane: sequential RANSAC on the sampled back-projected depth.
+  const int stride =
+      std::max(1, static_cast<int>(std::lround(config.sample_stride_px * width_scale)));
+  out.samples = samplePoints(frame, stride, config);
+  const Samples& samples = out.samples;
+  constexpr std::size_t kMinPoints = 30;  // below this a plane fit is not meaningful
+  if (samples.points_W.size() < kMinPoints) {
+    std::ostringstream os;
+    os << "only " << samples.points_W.size() << " sampled pixels have a depth in ["
+       << config.min_depth_m << ", " << config.max_depth_m
+       << "] m; the support plane needs at least " << kMinPoints;
+    out.failure = os.str();
+    return out;
+  }
+  const auto min_points = static_cast<std::size_t>(std::max(
+      3.0, std::ceil(config.min_plane_fraction * static_cast<double>(samples.points_W.size()))));
+  std::vector<PlaneCandidate> planes = extractPlanes(samples, o_W, min_points, config);
+  if (planes.empty()) {
+    std::ostringstream os;
+    os << "no plane holds " << config.min_plane_fraction * 100.0 << " % of the "
+       << samples.points_W.size()
+       << " sampled depth points (plane_inlier_distance_m = " << config.plane_inlier_distance_m
+       << ")";
+    out.failure = os.str();
+    return out;
+  }
+  // Choose the support: planes whose normal agrees with the up prior (z_W with a pose, the
+  // image's up -y_C without); of those parallel to the largest, the nearest to the camera.
+  const Eigen::Vector3d up_W =
+      frame.pose_known ? Eigen::Vector3d::UnitZ()
+                       : Eigen::Vector3d(frame.X_WC.linear() * -Eigen::Vector3d::UnitY());
+  const double max_tilt = frame.pose_known ? config.max_support_tilt_known_pose_deg
+                                           : config.max_support_tilt_unknown_pose_deg;
+  std::vector<std::size_t> qualifying;
+  for (std::size_t i = 0; i < planes.size(); ++i) {
+    if (angleDeg(planes[i].plane.normal, up_W) <= max_tilt) qualifying.push_back(i);
+  }
+  std::size_t chosen = 0;  // fallback: the largest plane (planes come out largest first, roughly)
+  for (std::size_t i = 1; i < planes.size(); ++i) {
+    if (planes[i].inliers.size() > planes[chosen].inliers.size()) chosen = i;
+  }
+  if (!qualifying.empty()) {
+    std::size_t reference = qualifying.front();
+    for (std::size_t i : qualifying) {
+      if (planes[i].inliers.size() > planes[reference].inliers.size()) reference = i;
+    }
+    chosen = reference;
+    for (std::size_t i : qualifying) {
+      if (angleDeg(planes[i].plane.normal, planes[reference].plane.normal) >
+          config.max_parallel_deg)
+        continue;
+      if (planes[i].plane.signedDistance(o_W) < planes[chosen].plane.signedDistance(o_W))
+        chosen = i;
+    }
+  }
+  out.support = std::move(planes[chosen]);
+  return out;
+}
+
 }  // namespace
+
+SupportPlaneFit frameSupportPlane(const RgbdFrame& frame, const HeightFilterConfig& config) {
+  if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL("HeightFilterConfig: ", e);
+  if (std::string e = frame.validate(); !e.empty())
+    NUDGE_FAIL("frameSupportPlane: invalid frame: ", e);
+  const SupportFit fit = fitSupport(frame, config);
+  SupportPlaneFit out;
+  out.failure = fit.failure;
+  if (!fit.failure.empty()) return out;
+  out.plane_W << fit.support.plane.normal, fit.support.plane.d;
+  out.fraction = static_cast<double>(fit.support.inliers.size()) /
+                 static_cast<double>(fit.samples.points_W.size());
+  out.valid = true;
+  return out;
+}
 
 std::string HeightFilterConfig::validate() const {
   std::ostringstream os;
@@ -262,72 +350,22 @@ HeightMap computeHeightMap(const RgbdFrame& frame, const HeightFilterConfig& con
   HeightMap out;
   const cv::Size size = frame.depth_m.size();
   const double width_scale = size.width / kReferenceWidth;
-  const Eigen::Vector3d o_W = frame.X_WC.translation();
-
-  // Support plane: sequential RANSAC on the sampled back-projected depth.
-  const int stride =
-      std::max(1, static_cast<int>(std::lround(config.sample_stride_px * width_scale)));
-  const Samples samples = samplePoints(frame, stride, config);
-  constexpr std::size_t kMinPoints = 30;  // below this a plane fit is not meaningful
-  if (samples.points_W.size() < kMinPoints) {
-    std::ostringstream os;
-    os << "only " << samples.points_W.size() << " sampled pixels have a depth in ["
-       << config.min_depth_m << ", " << config.max_depth_m
-       << "] m; the support plane needs at least " << kMinPoints;
-    out.failure = os.str();
+  const SupportFit fit = fitSupport(frame, config);
+  if (!fit.failure.empty()) {
+    out.failure = fit.failure;
     return out;
   }
-  const auto min_points = static_cast<std::size_t>(std::max(
-      3.0, std::ceil(config.min_plane_fraction * static_cast<double>(samples.points_W.size()))));
-  const std::vector<PlaneCandidate> planes = extractPlanes(samples, o_W, min_points, config);
-  if (planes.empty()) {
-    std::ostringstream os;
-    os << "no plane holds " << config.min_plane_fraction * 100.0 << " % of the "
-       << samples.points_W.size()
-       << " sampled depth points (plane_inlier_distance_m = " << config.plane_inlier_distance_m
-       << ")";
-    out.failure = os.str();
-    return out;
-  }
-
-  // Choose the support: planes whose normal agrees with the up prior (z_W with a pose, the
-  // image's up -y_C without); of those parallel to the largest, the nearest to the camera.
-  const Eigen::Vector3d up_W =
-      frame.pose_known ? Eigen::Vector3d::UnitZ()
-                       : Eigen::Vector3d(frame.X_WC.linear() * -Eigen::Vector3d::UnitY());
-  const double max_tilt = frame.pose_known ? config.max_support_tilt_known_pose_deg
-                                           : config.max_support_tilt_unknown_pose_deg;
-  std::vector<std::size_t> qualifying;
-  for (std::size_t i = 0; i < planes.size(); ++i) {
-    if (angleDeg(planes[i].plane.normal, up_W) <= max_tilt) qualifying.push_back(i);
-  }
-  std::size_t chosen = 0;  // fallback: the largest plane (planes come out largest first, roughly)
-  for (std::size_t i = 1; i < planes.size(); ++i) {
-    if (planes[i].inliers.size() > planes[chosen].inliers.size()) chosen = i;
-  }
-  if (!qualifying.empty()) {
-    std::size_t reference = qualifying.front();
-    for (std::size_t i : qualifying) {
-      if (planes[i].inliers.size() > planes[reference].inliers.size()) reference = i;
-    }
-    chosen = reference;
-    for (std::size_t i : qualifying) {
-      if (angleDeg(planes[i].plane.normal, planes[reference].plane.normal) >
-          config.max_parallel_deg)
-        continue;
-      if (planes[i].plane.signedDistance(o_W) < planes[chosen].plane.signedDistance(o_W))
-        chosen = i;
-    }
-  }
-  const Plane support = planes[chosen].plane;
+  const Samples& samples = fit.samples;
+  const int stride = samples.stride;
+  const Plane support = fit.support.plane;
   out.support_plane_W << support.normal, support.d;
-  out.support_fraction = static_cast<double>(planes[chosen].inliers.size()) /
+  out.support_fraction = static_cast<double>(fit.support.inliers.size()) /
                          static_cast<double>(samples.points_W.size());
 
   // Support area: the convex hull (in the image) of the support's inlier cells, taking its
   // largest connected piece and the pieces at least a fifth as large (a table split by objects).
   cv::Mat inlier_grid(samples.grid, CV_8UC1, cv::Scalar(0));
-  for (int i : planes[chosen].inliers)
+  for (int i : fit.support.inliers)
     inlier_grid.at<unsigned char>(samples.cells[static_cast<std::size_t>(i)]) = 255;
   cv::morphologyEx(inlier_grid, inlier_grid, cv::MORPH_OPEN,
                    cv::Mat::ones(3, 3, CV_8UC1));  // drop speckles

@@ -122,6 +122,21 @@ struct HeightMap {
   std::string failure;  ///< why `valid` is false; empty otherwise
 };
 
+/// The support plane alone: the first step of computeHeightMap(), without the height maps.
+struct SupportPlaneFit {
+  /// (n_x, n_y, n_z, d) with n^T p_W + d = height above it (HeightMap::support_plane_W); zero if
+  /// none was found.
+  Eigen::Vector4d plane_W = Eigen::Vector4d::Zero();
+  double fraction = 0.0;  ///< as HeightMap::support_fraction
+  bool valid = false;     ///< false if no support was found; `failure` says why
+  std::string failure;    ///< empty when valid
+};
+
+/// The support plane of `frame`, found exactly as computeHeightMap() finds it (same RANSAC, same
+/// choice), for callers that need the plane only. Throws nudge::Error for an invalid frame or
+/// config.
+SupportPlaneFit frameSupportPlane(const RgbdFrame& frame, const HeightFilterConfig& config = {});
+
 /// Heights above the support and the local height map of `frame` (§3.1.4). With frame.pose_known
 /// the support is the dominant near-horizontal plane in W (world z up; the table top need not be
 /// at z_W = 0); otherwise the dominant plane facing the camera from below, found by sequential

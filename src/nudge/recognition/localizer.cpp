@@ -117,8 +117,8 @@ LocalizationScene::LocalizationScene(const RgbdFrame& frame, const LocalizerConf
   for (std::size_t k = 0; k < depth_.size(); ++k)
     if (cloud_.index[k] >= 0) depth_[k] = (X_CW * cloud_.cloud.points_W[cloud_.index[k]]).z();
   if (config.below_support_margin_m >= 0.0) {
-    const HeightMap heights = computeHeightMap(frame);
-    if (heights.valid) support_plane_W_ = heights.support_plane_W;
+    const SupportPlaneFit support = frameSupportPlane(frame);
+    if (support.valid) support_plane_W_ = support.plane_W;
   }
 }
 

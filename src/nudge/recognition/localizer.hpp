@@ -96,7 +96,7 @@ struct LocalizerConfig {
   /// about half of a view's faces, partly occluded by clutter.
   double min_visible_fraction = 0.3;
   /// A point more than this below the scene's support surface (the table, found as the
-  /// pushability filter finds it, computeHeightMap()) is inside solid material: it counts as a
+  /// pushability filter finds it, frameSupportPlane()) is inside solid material: it counts as a
   /// contradiction, like one in free space, although the camera cannot see it [m]. Without this a
   /// view laid flat onto the table -- the top of a can, a face of a box -- matches the table's
   /// own surface and hides the rest of the object below it. Negative disables the test.
@@ -170,7 +170,7 @@ class LocalizationScene {
     return depth_[static_cast<std::size_t>(row) * cloud_.width + col];
   }
   /// The support plane (n, d) with n^T p_W + d = height above it, or zero if the frame showed
-  /// none (HeightMap::support_plane_W).
+  /// none (SupportPlaneFit::plane_W).
   const Eigen::Vector4d& supportPlane() const { return support_plane_W_; }
 
  private:
