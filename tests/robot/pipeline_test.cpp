@@ -112,6 +112,10 @@ TEST(PipelineConfig, ValidateNamesTheField) {
   EXPECT_NE(invalid([](auto& c) { c.grasp_standing.max_tilt_deg = 0; }).find("grasp_standing."),
             std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.max_objects = 0; }).find("max_objects"), std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.standing_reach_m = -0.01; }).find("standing_reach_m"),
+            std::string::npos);
+  EXPECT_NE(invalid([](auto& c) { c.standing_max_outside_m = NAN; }).find("standing_max_outside_m"),
+            std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.mesh_vertex_max_distance_m = 0; }).find("mesh_vertex_max_distance_m"),
             std::string::npos);
   EXPECT_NE(invalid([](auto& c) { c.max_grasp_candidates = 0; }).find("max_grasp_candidates"),

@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 
 #include "nudge/core/check.hpp"
 
@@ -60,6 +61,90 @@ TEST(SupportPlanes, FindsTheTableUnderAnObjectAndRatesItBest) {
   EXPECT_NEAR(best.gap_m, 0.005, 0.003);  // the seen points start 5 mm above the table
   EXPECT_EQ(best.below_fraction, 0.0);
   EXPECT_NEAR(r.object_radius_m, std::hypot(0.02, 0.05), 0.01);  // centroid to the far corner
+  ASSERT_EQ(best.inliers_W.size(), static_cast<std::size_t>(best.num_inliers));
+  for (const Eigen::Vector3f& p : best.inliers_W)
+    EXPECT_LT(std::abs(best.plane.signedDistance(p.cast<double>())), 0.006);
+}
+
+TEST(DistanceOutsideSurface, ZeroInsideTheHullTheDistanceToItsEdgeOutside) {
+  // A 10 x 10 cm box top at z = 0.80 from x = 0.40 to 0.50.
+  std::vector<Eigen::Vector3f> top;
+  addSquare(top, 0.40, 0.50, -0.05, 0.05, 0.80);
+  const Plane plane = horizontal(0.80);
+  // Above its middle (the height above it does not matter): inside.
+  EXPECT_EQ(distanceOutsideSurface(plane, top, {0.45, 0.0, 0.90}, 0.10), 0.0);
+  // 5 cm beyond its edge at x = 0.50, its points within 10 cm seen: 5 cm outside.
+  EXPECT_NEAR(distanceOutsideSurface(plane, top, {0.55, 0.0, 0.90}, 0.10), 0.05, 1e-5);
+  // Beside its corner: the distance to the corner.
+  EXPECT_NEAR(distanceOutsideSurface(plane, top, {0.53, 0.09, 0.80}, 0.10), 0.05, 1e-5);
+  // Only the points within the radius count: none within 4 cm of x = 0.55.
+  EXPECT_EQ(distanceOutsideSurface(plane, top, {0.55, 0.0, 0.90}, 0.04),
+            std::numeric_limits<double>::infinity());
+  // Within 5.5 cm: only the edge's strip, a thin hull the point is still 5 cm outside of.
+  EXPECT_NEAR(distanceOutsideSurface(plane, top, {0.55, 0.0, 0.90}, 0.0551), 0.05, 1e-5);
+  // A plane given with its normal down and unnormalized is the same plane.
+  EXPECT_NEAR(distanceOutsideSurface(Plane{Eigen::Vector3d(0, 0, -2), 1.6}, top, {0.55, 0.0, 0.9}, 0.1),
+              0.05, 1e-5);
+  // Fewer than three points, or a line of them, bound no area.
+  const std::vector<Eigen::Vector3f> two = {top[0], top[1]};
+  EXPECT_EQ(distanceOutsideSurface(plane, two, {0.45, 0.0, 0.8}, 1.0), std::numeric_limits<double>::infinity());
+  std::vector<Eigen::Vector3f> line;
+  for (int i = 0; i < 10; ++i) line.emplace_back(0.40f + 0.01f * static_cast<float>(i), 0.0f, 0.80f);
+  EXPECT_EQ(distanceOutsideSurface(plane, line, {0.45, 0.0, 0.8}, 1.0), std::numeric_limits<double>::infinity());
+  EXPECT_THROW(distanceOutsideSurface(Plane{Eigen::Vector3d::Zero(), 0.0}, top, {0.45, 0, 0.8}, 0.1), Error);
+  EXPECT_THROW(distanceOutsideSurface(plane, top, {NAN, 0, 0.8}, 0.1), Error);
+  EXPECT_THROW(distanceOutsideSurface(plane, top, {0.45, 0, 0.8}, -0.1), Error);
+}
+
+TEST(DistanceOutsideSurface, TellsTheTableUnderAnAppleFromTheBoxTopBesideIt) {
+  // YCB heap 4: an apple (a 3.7-cm sphere, its camera side seen) on the table at z = 0.75, a box
+  // lying beside it with its top at 0.78, 1 cm from the apple. Both are level planes under the
+  // apple's centroid; only the table is seen around its base.
+  const Eigen::Vector3d apple(0.47, 0.0, 0.787);
+  const double r = 0.037;
+  // Its lower part is hidden by neighbours in front: seen from 20 deg below its equator up.
+  std::vector<Eigen::Vector3f> seen;
+  for (double el = -20.0; el <= 90.0; el += 5.0)
+    for (double az = 90.0; az <= 270.0; az += 5.0) {
+      const double e = el * M_PI / 180.0, a = az * M_PI / 180.0;
+      seen.push_back((apple + r * Eigen::Vector3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a),
+                                                  std::sin(e)))
+                         .cast<float>());
+    }
+  std::vector<Eigen::Vector3f> scene, table;
+  addSquare(table, 0.25, 0.75, -0.25, 0.25, 0.75);
+  for (const Eigen::Vector3f& p : table) {
+    const bool under_box = p.x() >= 0.515f && p.x() <= 0.605f && std::abs(p.y()) <= 0.045f;
+    const bool under_apple = std::hypot(p.x() - 0.47f, p.y()) < 0.03f;
+    const bool behind_apple = p.x() > 0.47f && std::abs(p.y()) < 0.03f;  // hidden from the camera
+    if (!under_box && !under_apple && !behind_apple) scene.push_back(p);
+  }
+  addSquare(scene, 0.517, 0.607, -0.045, 0.045, 0.78);
+  scene.insert(scene.end(), seen.begin(), seen.end());
+  const SupportPlaneResult planes = findSupportPlanes(seen, scene, kGravity);
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3f& p : seen) centroid += p.cast<double>();
+  centroid /= static_cast<double>(seen.size());
+  int table_found = 0, box_found = 0;
+  for (const SupportPlane& s : planes.planes) {
+    const double height = -s.plane.d / s.plane.normal.z();
+    const double outside = distanceOutsideSurface(s.plane, s.inliers_W, centroid, r + 0.02);
+    if (std::abs(height - 0.75) < 0.003) {
+      ++table_found;
+      EXPECT_LT(outside, 0.005);
+    } else if (std::abs(height - 0.78) < 0.003) {
+      ++box_found;
+      EXPECT_GT(outside, 0.03);  // the apple's centre is 4.7 cm from the box's edge
+    }
+  }
+  EXPECT_EQ(table_found, 1);
+  EXPECT_EQ(box_found, 1);
+  // Both are under the apple for standingSurface alone, which takes the higher box top.
+  std::vector<Plane> both;
+  for (const SupportPlane& s : planes.planes) both.push_back(s.plane);
+  const int k = standingSurface(both, seen, kGravity);
+  ASSERT_GE(k, 0);
+  EXPECT_NEAR(-both[static_cast<std::size_t>(k)].d / both[static_cast<std::size_t>(k)].normal.z(), 0.78, 0.003);
 }
 
 TEST(SupportPlanes, EmptyNeighbourhoodSaysWhy) {

@@ -45,8 +45,13 @@ std::optional<Plane> dominantPlaneOf(const RgbdFrame& frame, const HeightFilterC
 
 /// The surface the object stands on in a frame (PipelineConfig::grasp_standing): of the planes
 /// around `object_W` in `scene_W` (the frame's cloud; findSupportPlanes) and the frame's
-/// `dominant` plane (dominantPlaneOf), the highest near-horizontal one under `seen_W`, its normal
-/// up; `source` names which.
+/// `dominant` plane (dominantPlaneOf), the highest near-horizontal one under `seen_W`
+/// (standingSurface) that reaches under the object (PipelineConfig::standing_max_outside_m) or
+/// has no such plane below it; its normal up; `source` names which. The dominant plane (the
+/// table) always reaches under it, and so does the lowest plane under the object: the table
+/// around an object in a heap is often seen only in front of it, and a surface taken too low
+/// only keeps the points of the true one as obstacles, where one taken too high lets the hand
+/// grasp above the object's middle.
 std::optional<Plane> standingSurfaceIn(const std::vector<Eigen::Vector3f>& scene_W,
                                        const std::vector<Eigen::Vector3f>& object_W,
                                        const std::vector<Eigen::Vector3f>& seen_W,
@@ -54,16 +59,39 @@ std::optional<Plane> standingSurfaceIn(const std::vector<Eigen::Vector3f>& scene
                                        const PipelineConfig& config, const char** source) {
   if (object_W.empty() || seen_W.empty()) return std::nullopt;
   const Eigen::Vector3d gravity_W = -Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d object_center_W = centroid(object_W);
+  double radius = 0.0;  // horizontal
+  for (const Eigen::Vector3f& p : object_W)
+    radius = std::max(radius, (p.cast<double>() - object_center_W).head<2>().norm());
   std::vector<Plane> candidates;
-  for (const SupportPlane& s : findSupportPlanes(object_W, scene_W, gravity_W, config.grasp_planes).planes)
+  std::vector<bool> reaches_under;
+  for (const SupportPlane& s : findSupportPlanes(object_W, scene_W, gravity_W, config.grasp_planes).planes) {
     candidates.push_back(s.plane);
-  if (dominant) candidates.push_back(*dominant);
-  const int k = standingSurface(candidates, seen_W, gravity_W, config.grasp_standing);
-  if (k < 0) return std::nullopt;
-  Plane plane = candidates[static_cast<std::size_t>(k)];
+    reaches_under.push_back(distanceOutsideSurface(s.plane, s.inliers_W, object_center_W,
+                                                   radius + config.standing_reach_m) <=
+                            config.standing_max_outside_m);
+  }
+  if (dominant) {
+    candidates.push_back(*dominant);
+    reaches_under.push_back(true);
+  }
+  bool from_dominant = false;
+  std::optional<Plane> chosen;
+  while (true) {
+    const int k = standingSurface(candidates, seen_W, gravity_W, config.grasp_standing);
+    if (k < 0) break;
+    const auto i = static_cast<std::size_t>(k);
+    chosen = candidates[i];
+    from_dominant = dominant && i + 1 == candidates.size();
+    if (reaches_under[i]) break;
+    // Not under the object: a plane below it is, unless none is.
+    candidates.erase(candidates.begin() + k);
+    reaches_under.erase(reaches_under.begin() + k);
+  }
+  if (!chosen) return std::nullopt;
+  Plane plane = *chosen;
   if (plane.normal.z() < 0.0) plane = Plane{-plane.normal, -plane.d};
-  *source = dominant && k + 1 == static_cast<int>(candidates.size()) ? "the frame's dominant plane"
-                                                                       : "the plane under the object";
+  *source = from_dominant ? "the frame's dominant plane" : "the plane under the object";
   return plane;
 }
 
@@ -112,6 +140,10 @@ std::string PipelineConfig::validate() const {
     e << "grasp_table." << s4;
   else if (const std::string s5 = grasp_standing.validate(); !s5.empty())
     e << "grasp_standing." << s5;
+  else if (!(standing_reach_m >= 0.0 && std::isfinite(standing_reach_m)))
+    e << "standing_reach_m = " << standing_reach_m << " must be >= 0 and finite";
+  else if (!(standing_max_outside_m >= 0.0 && std::isfinite(standing_max_outside_m)))
+    e << "standing_max_outside_m = " << standing_max_outside_m << " must be >= 0 and finite";
   else if (!(object_clearance_m >= 0.0 && object_clearance_m <= 0.1))
     e << "object_clearance_m = " << object_clearance_m << " must be in [0, 0.1]";
   else if (!(look_settle_s >= 0.0 && look_settle_s <= 10.0))

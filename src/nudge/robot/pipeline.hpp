@@ -84,6 +84,18 @@ struct PipelineConfig {
   SupportPlaneConfig grasp_planes;
   HeightFilterConfig grasp_table;
   StandingSurfaceConfig grasp_standing;
+  /// Of the planes around the object, one that does not reach under it is not what it stands
+  /// on, unless no plane under the object is lower: the object's centroid, projected on the
+  /// plane, more than standing_max_outside_m outside the convex hull of the plane's inliers
+  /// within the object's horizontal radius plus standing_reach_m of it (distanceOutsideSurface)
+  /// [m]. The dominant plane, the table, always qualifies. The camera sees the surface an object
+  /// stands on around its base; the object hides what is right under it, hence the margin. The
+  /// lowest plane is kept because a heap often leaves the table seen only in front of an object,
+  /// and a surface taken too low is harmless (the true one's points stay obstacles). Without the
+  /// test, YCB heap 4's apple stood on the top of the gelatin box lying beside it, 3 cm above the
+  /// table: the grasp was planned 2 cm above the apple's equator and it slipped out.
+  double standing_reach_m = 0.02;
+  double standing_max_outside_m = 0.015;
   /// Scene points within this of a completed point are the object's own, not obstacles: the
   /// segmentation misses parts of the object's surface, which the completion covers within a
   /// few millimetres (eval shape: 3-4 mm mean, 15 mm on the worst object).

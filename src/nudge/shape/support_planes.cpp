@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "nudge/core/check.hpp"
@@ -144,8 +145,8 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
   extraction.max_planes = config.max_planes;
   extraction.split_clusters = false;
   Rng rng(config.seed);
-  const PlaneExtractionResult planes =
-      extractPlanes(PointCloud::fromPoints(std::move(near)), extraction, rng);
+  const PointCloud neighborhood = PointCloud::fromPoints(std::move(near));
+  const PlaneExtractionResult planes = extractPlanes(neighborhood, extraction, rng);
   result.planes_found = static_cast<int>(planes.planes.size());
 
   // Rating (§4.1.1): tilt to gravity, share of object points below, and (ours) the gap.
@@ -153,6 +154,9 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
     SupportPlane s = rateSupportPlane(extracted.plane, object_W, gravity_W, config);
     if (s.tilt_deg > config.max_tilt_deg) continue;
     s.num_inliers = static_cast<int>(extracted.inliers.size());
+    s.inliers_W.reserve(extracted.inliers.size());
+    for (const int i : extracted.inliers)
+      s.inliers_W.push_back(neighborhood.points_W[static_cast<std::size_t>(i)]);
     result.planes.push_back(s);
   }
   std::stable_sort(result.planes.begin(), result.planes.end(),
@@ -166,6 +170,35 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
                          : "no plane within " + std::to_string(config.max_tilt_deg) +
                                " deg of horizontal in the object's neighbourhood";
   return result;
+}
+
+double distanceOutsideSurface(const Plane& plane, const std::vector<Eigen::Vector3f>& surface_W,
+                              const Eigen::Vector3d& point_W, double radius_m) {
+  const double norm = plane.normal.norm();
+  NUDGE_CHECK(norm > 1e-9 && plane.normal.allFinite(),
+              "distanceOutsideSurface: the plane needs a finite non-zero normal");
+  NUDGE_CHECK(point_W.allFinite(), "distanceOutsideSurface: the point is not finite");
+  NUDGE_CHECK(radius_m >= 0.0, "distanceOutsideSurface: the radius must be >= 0, got ", radius_m);
+  // Coordinates in the plane: any two unit vectors perpendicular to the normal and each other.
+  const Eigen::Vector3d n = plane.normal / norm;
+  const Eigen::Vector3d u = n.unitOrthogonal();
+  const Eigen::Vector3d v = n.cross(u);
+  std::vector<cv::Point2f> in_plane;
+  in_plane.reserve(surface_W.size());
+  for (const Eigen::Vector3f& p : surface_W) {
+    if (!p.allFinite()) continue;
+    const Eigen::Vector3d q = p.cast<double>() - point_W;
+    const double a = q.dot(u), b = q.dot(v);
+    if (a * a + b * b > radius_m * radius_m) continue;
+    in_plane.emplace_back(static_cast<float>(a), static_cast<float>(b));
+  }
+  if (in_plane.size() < 3) return std::numeric_limits<double>::infinity();
+  std::vector<cv::Point2f> hull;
+  cv::convexHull(in_plane, hull);
+  if (hull.size() < 3 || std::abs(cv::contourArea(hull)) < 1e-12)
+    return std::numeric_limits<double>::infinity();
+  // pointPolygonTest: positive inside, negative outside, the distance to the nearest edge.
+  return std::max(0.0, -cv::pointPolygonTest(hull, cv::Point2f(0.0F, 0.0F), true));
 }
 
 std::string StandingSurfaceConfig::validate() const {

@@ -69,6 +69,9 @@ struct SupportPlane {
   double below_fraction = 0;  ///< share of object points more than below_tolerance_m under it
   double gap_m = 0.0;         ///< height of the object's gap_quantile point above the plane
   double rating = 0.0;        ///< weighted sum of the above; lower is better
+  /// The inliers themselves (findSupportPlanes; empty from rateSupportPlane): where the surface
+  /// was seen, for distanceOutsideSurface().
+  std::vector<Eigen::Vector3f> inliers_W;
 };
 
 /// Outcome of findSupportPlanes().
@@ -97,6 +100,21 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
 /// finite non-zero normal.
 SupportPlane rateSupportPlane(const Plane& plane, const std::vector<Eigen::Vector3f>& object_W,
                               const Eigen::Vector3d& gravity_W, const SupportPlaneConfig& config = {});
+
+/// How far `point_W`, projected on `plane`, lies outside the convex hull of the points of
+/// `surface_W` (the points seen on the plane, projected too) within radius_m of it [m]: 0
+/// inside, +inf when fewer than 3 of them (or only collinear ones) are that near. An object
+/// rests only on a surface that reaches under its centre of mass, and the camera sees that
+/// surface around the object's base: with radius_m a little more than the object's own
+/// radius, a plane passes when it was seen on several sides of the object close by. The top of
+/// a lying box beside an apple in a heap is a horizontal plane under the apple's centroid (YCB
+/// heap 4: 3 cm above the table), and its inliers, with the slices of every side face that
+/// crosses its height, surround the apple farther out -- but near the apple they lie on one
+/// side only. The object hides the surface right under it: compare with a margin. Throws
+/// nudge::Error for a plane without a finite non-zero normal, a non-finite point or a negative
+/// radius.
+double distanceOutsideSurface(const Plane& plane, const std::vector<Eigen::Vector3f>& surface_W,
+                              const Eigen::Vector3d& point_W, double radius_m);
 
 /// Options of standingSurface().
 struct StandingSurfaceConfig {
