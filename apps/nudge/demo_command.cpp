@@ -85,6 +85,10 @@ Json graspJson(const robot::ObjectAttempt& r) {
                 {"held_width_m", r.grasp.held_width_m},
                 {"frames", r.grasp.frames},
                 {"monitor_ms_mean", r.grasp.monitor_ms_mean},
+                {"close_correction_mm", 1000.0 * r.grasp.close_correction.translation().norm()},
+                {"close_correction_deg",
+                 Eigen::AngleAxisd(r.grasp.close_correction.linear()).angle() * 180.0 / M_PI},
+                {"close_correction_frames", r.grasp.close_correction_frames},
                 {"X_WG_final", poseJson(r.grasp.X_WG_final)},
                 {"collisions", collisions}}},
               {"frame", "W"}};

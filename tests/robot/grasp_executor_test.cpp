@@ -132,6 +132,12 @@ TEST(CorrectiveOffset, NamesAndBadInput) {
   e = {};
   e.retreat_m = 0;
   EXPECT_NE(e.validate().find("retreat_m"), std::string::npos);
+  e = {};
+  e.close_correction_max_m = e.close_correction_min_m;
+  EXPECT_NE(e.validate().find("close_correction_max_m"), std::string::npos);
+  e = {};
+  e.close_correction_min_deg = -1;
+  EXPECT_NE(e.validate().find("close_correction_min_deg"), std::string::npos);
 }
 
 // The target of a top-down grasp 3 cm below the top of a 6 x 4 x 12 cm box: the pads' front
@@ -186,14 +192,16 @@ TEST(JawFromWrench, TorqueSignNamesTheJaw) {
 /// A top-down grasp of the soup can standing alone, its closing axis along the camera's x.
 class GraspInWorldTest : public ::testing::Test {
  protected:
-  void SetUp() override {
+  // The tests set the error in the grasp pose itself, unless they build a world with one.
+  void SetUp() override { build(0.0, 0.0); }
+  void build(double calibration_error_m, double calibration_error_deg) {
     sim::SceneConfig c;
     c.seed = 3;
     c.objects_dir = test::ycbDir();
     c.object_ids = {"005_tomato_soup_can"};
     c.layout = sim::Layout::kSpread;
-    c.calibration_error_m = 0;  // the test sets the error in the grasp pose itself
-    c.calibration_error_deg = 0;
+    c.calibration_error_m = calibration_error_m;
+    c.calibration_error_deg = calibration_error_deg;
     world_ = sim::World::create(c);
     can_ = world_->objects()[0];
     const TriangleMesh mesh = readObj(can_.asset.visual);
@@ -237,6 +245,46 @@ TEST_F(GraspInWorldTest, RightPoseHoldsWithoutCorrection) {
   EXPECT_NEAR(r.held_width_m, 0.067, 0.006);  // the can's diameter
   EXPECT_GT(liftedBy(), 0.08);
   EXPECT_GT(r.frames, 30);
+}
+
+// A 1.5 cm / 2 deg calibration error and an approach that meets nothing: with the tracked
+// strategy the tracker's measured error puts the hand onto the planned grasp before the jaws
+// close (GraspExecutorConfig::correct_before_close); without it the jaws close where the error
+// put the hand. The can's axis is measured in the true gripper frame after the lift, across the
+// pads (x_G; y_G is centred by the closing jaws).
+TEST_F(GraspInWorldTest, TheTrackerPutsTheHandOnTheGraspBeforeTheJawsClose) {
+  for (const bool correct : {true, false}) {
+    SCOPED_TRACE(correct ? "corrected before closing" : "not corrected");
+    build(0.015, 2.0);
+    const Eigen::Vector3d error_W = world_->calibrationError().translation();
+    sim::SimRobot robot(*world_);
+    sim::SimCamera camera(*world_);
+    GraspExecutorConfig config;
+    config.strategy = ReactionStrategy::kTracked;
+    config.correct_before_close = correct;
+    const GraspTarget t = target(0.0);
+    const GraspExecutionResult r = executeGrasp(robot, camera, world_->handGeometry(), t, config);
+    ASSERT_EQ(r.outcome, GraspExecutionResult::Outcome::kHeld) << r.message;
+    ASSERT_TRUE(r.collisions.empty());
+    // The can's axis (its centre at the hand's height) in the true gripper frame.
+    const Eigen::Isometry3d X_WG = world_->trueHandPose();
+    const Eigen::Isometry3d X_WO = world_->objects()[0].X_WO;
+    const Eigen::Vector3d axis_G = X_WG.inverse() * (X_WO * (can_.X_WO.inverse() * centre_));
+    const double planned_x = 0.0;  // target(0.0) is on the axis
+    if (correct) {
+      EXPECT_GT(r.close_correction_frames, 5);
+      // The move undid most of the error: the believed hand moved by about the error.
+      EXPECT_GT(r.close_correction.translation().norm(), 0.5 * error_W.norm());
+      EXPECT_LT(std::abs(axis_G.x() - planned_x), 0.003);
+    } else {
+      EXPECT_EQ(r.close_correction_frames, 0);
+      EXPECT_TRUE(r.close_correction.isApprox(Eigen::Isometry3d::Identity()));
+      // Off by about the error (its 1.5 cm and the 2 deg about the hand's frame: measured 21 mm
+      // across the pads).
+      EXPECT_GT(std::abs(axis_G.x() - planned_x), 0.01);
+    }
+    EXPECT_GT(liftedBy(), 0.08);
+  }
 }
 
 TEST_F(GraspInWorldTest, ThumbLandingOnTheCanIsCorrectedTowardsTheThumbAndTheSecondApproachLifts) {

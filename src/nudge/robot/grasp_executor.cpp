@@ -10,6 +10,10 @@
 namespace nudge::robot {
 namespace {
 
+/// The tracked frames a measured calibration error is averaged over: the last half second
+/// before the hand stopped, when the tracker has converged and the hand is nearest the object.
+constexpr std::size_t kTrackedFrames = 15;
+
 template <typename T>
 std::string fault(const char* type, const char* field, const T& value,
                   const std::string& constraint) {
@@ -290,6 +294,13 @@ std::string GraspExecutorConfig::validate() const {
     return fault(t, "position_uncertainty_m", position_uncertainty_m, ">= 0 and finite");
   if (!(vision_confirm_frames >= 1 && vision_confirm_frames <= 30))
     return fault(t, "vision_confirm_frames", vision_confirm_frames, "in [1, 30]");
+  if (!nonNegative(close_correction_min_m))
+    return fault(t, "close_correction_min_m", close_correction_min_m, ">= 0 and finite");
+  if (!nonNegative(close_correction_min_deg))
+    return fault(t, "close_correction_min_deg", close_correction_min_deg, ">= 0 and finite");
+  if (!(close_correction_max_m > close_correction_min_m && std::isfinite(close_correction_max_m)))
+    return fault(t, "close_correction_max_m", close_correction_max_m,
+                 "> close_correction_min_m and finite");
   if (!positive(frame_period_s)) return fault(t, "frame_period_s", frame_period_s, "> 0");
   if (!positive(move_timeout_s)) return fault(t, "move_timeout_s", move_timeout_s, "> 0");
   return {};
@@ -404,7 +415,27 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     }
     if (!collided && r.status != MoveStatus::kReached)
       return abandon(GraspExecutionResult::Outcome::kGaveUp, "approach: " + r.message);
-    if (!collided) break;
+    if (!collided) {
+      // GraspExecutorConfig::correct_before_close: the tracker's error, applied at the grasp.
+      if (config.correct_before_close && config.strategy == ReactionStrategy::kTracked &&
+          !measured.empty()) {
+        const std::size_t n = std::min<std::size_t>(measured.size(), kTrackedFrames);
+        const Eigen::Isometry3d calibration =
+            meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
+        const Eigen::Isometry3d fixed = target.X_WG * calibration;
+        const Eigen::Isometry3d delta = X_WG.inverse() * fixed;
+        const double shift = delta.translation().norm();
+        const double turn_deg = Eigen::AngleAxisd(delta.linear()).angle() * 180.0 / M_PI;
+        if ((shift > config.close_correction_min_m || turn_deg > config.close_correction_min_deg) &&
+            shift <= config.close_correction_max_m) {
+          move(fixed, config.approach_speed_m_per_s, config.approach_max_force_N);
+          result.close_correction = delta;
+          result.close_correction_frames = static_cast<int>(n);
+          X_WG = fixed;
+        }
+      }
+      break;
+    }
 
     // A collision (§5.2.2).
     GraspCollisionEvent& e = result.collisions.emplace_back();
@@ -429,7 +460,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     if (config.strategy == ReactionStrategy::kTracked && !measured.empty()) {
       // The last frames (up to 15, half a second) before the collision: the tracker has
       // converged, and they are the frames nearest to the object.
-      const std::size_t n = std::min<std::size_t>(measured.size(), 15);
+      const std::size_t n = std::min<std::size_t>(measured.size(), kTrackedFrames);
       e.measured_error = meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
       e.measured_frames = static_cast<int>(n);
       e.offset = X_WG.inverse() * (target.X_WG * e.measured_error);
@@ -483,6 +514,9 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   std::ostringstream os;
   os << "held at " << mm(result.held_width_m) << " after " << result.corrections
      << " correction(s)";
+  if (result.close_correction_frames > 0)
+    os << "; before closing, the tracker moved the hand "
+       << mm(result.close_correction.translation().norm()) << " onto the grasp";
   result.message = os.str();
   return result;
 }

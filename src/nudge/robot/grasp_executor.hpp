@@ -191,6 +191,19 @@ struct GraspExecutorConfig {
   /// nudge eval grasp --strategy tracked (25 forced trials): success after 1 / 2 corrections
   /// 0.72 / 0.80 with 1, 0.88 / 0.96 with 2, the failures with 1 being reactions to false alarms.
   int vision_confirm_frames = 2;
+  /// (Beyond the thesis; the tracked strategy only) the hand tracker also corrects an approach
+  /// that met nothing: before the jaws close, the calibration error it measured over the last
+  /// frames of the approach (as a tracked reaction measures it) moves the hand onto the planned
+  /// grasp pose, when the hand is more than close_correction_min_m or close_correction_min_deg
+  /// off it. Without it the hand closes wherever the error put it -- 1 cm and 3 deg in the
+  /// default world, enough to pinch an apple above its equator or a box by its edge, which slip
+  /// out on the lift. A correction larger than close_correction_max_m is not trusted (the
+  /// tracker measures about 1 mm and 1 deg). The move runs at the approach speed under
+  /// approach_max_force_N and is reported in GraspExecutionResult::close_correction.
+  bool correct_before_close = true;
+  double close_correction_min_m = 0.002;
+  double close_correction_min_deg = 1.0;
+  double close_correction_max_m = 0.04;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
@@ -241,6 +254,10 @@ struct GraspExecutionResult {
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
   int unconfirmed = 0;        ///< visual detections not confirmed by the next frame(s)
+  /// GraspExecutorConfig::correct_before_close: the move applied before closing (identity if
+  /// none) and over how many tracked frames its error was averaged.
+  Eigen::Isometry3d close_correction = Eigen::Isometry3d::Identity();
+  int close_correction_frames = 0;
   double monitor_ms_mean = 0;  ///< mean CollisionMonitor::update() time
   std::string message;        ///< what happened, one line
   bool held() const { return outcome == Outcome::kHeld; }
