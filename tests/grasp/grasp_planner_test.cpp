@@ -260,6 +260,32 @@ TEST(GraspPlanner, CubeWiderThanTheApertureHasNoGrasp) {
   EXPECT_EQ(plan.num_colliding, 0);
 }
 
+// 4b. A lying pudding box, 11 x 8.8 x 3.5 cm: across its 8.8 cm the 10-cm hand has 6 mm of
+// room on each side, less than clearance_m. It is grasped across those faces with the jaws fully
+// open; with at least clearance_m of room required it has no grasp at all.
+TEST(GraspPlanner, AnObjectNearlyAsWideAsTheHandIsGraspedWithTheJawsFullyOpen) {
+  const Eigen::Vector3d size(0.11, 0.088, 0.035);
+  const Eigen::Vector3d c(0.55, 0.0, kTableZ + 0.0175);
+  GraspInput in;
+  addBox(in.object_W, c, 0.0, size, 0.003);
+  addTable(in.scene_W, 0.55, 0.0, 0.25);
+  in.support_W = table();
+  const GraspPlan plan = planGrasps(in);
+  ASSERT_EQ(plan.status, GraspPlanStatus::kPlanned) << plan.message;
+  const GraspCandidate& best = plan.best();
+  EXPECT_GT(std::abs(best.X_WG.linear().col(1).y()), 0.98);  // closing across the 8.8 cm
+  EXPECT_NEAR(best.contact_width_m, 0.088, 0.003);
+  EXPECT_DOUBLE_EQ(best.width_m, GripperModel{}.max_width_m);
+  EXPECT_LE(horizontal(best.X_WG.translation() - c).norm(), 0.005);
+  EXPECT_GE(gripperPlaneDistance(GripperModel{}, best.X_WG, best.width_m, 0.0, table()),
+            GraspPlannerConfig{}.collision_margin_m);
+  GraspPlannerConfig roomy;
+  roomy.min_clearance_m = roomy.clearance_m;
+  const GraspPlan none = planGrasps(in, {}, roomy);
+  EXPECT_EQ(none.status, GraspPlanStatus::kNoCandidate) << none.message;
+  EXPECT_GT(none.num_too_wide, 0);
+}
+
 // 4c. A standing square prism (5 x 5 x 12 cm) closed across its diagonal: each pad meets a
 // vertical edge, where the two faces' normals (+-45 deg to y_G) average to y_G exactly while no
 // point of either face is inside the 26.6 deg cone. Without the per-point share the planner takes
@@ -491,6 +517,11 @@ TEST(GraspPlanner, BadInputIsReported) {
                Error);
   EXPECT_TRUE(GripperModel{}.validate().empty());
   EXPECT_TRUE(GraspPlannerConfig{}.validate().empty());
+  config = {};
+  config.min_clearance_m = 0.02;  // more than clearance_m
+  EXPECT_NE(config.validate().find("min_clearance_m"), std::string::npos);
+  config.min_clearance_m = config.object_margin_m;
+  EXPECT_NE(config.validate().find("min_clearance_m"), std::string::npos);
 }
 
 }  // namespace

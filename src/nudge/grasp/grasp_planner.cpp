@@ -388,7 +388,9 @@ std::string GraspPlannerConfig::validate() const {
         "must be finite and >= 0");
   check(fin(contact_band_m) && contact_band_m > 0, "contact_band_m", contact_band_m,
         "must be finite and > 0");
-  check(clearance_m > object_margin_m + kMarginSlack_m, "clearance_m", clearance_m,
+  check(fin(min_clearance_m) && min_clearance_m <= clearance_m, "min_clearance_m", min_clearance_m,
+        "must be finite and at most clearance_m");
+  check(min_clearance_m > object_margin_m + kMarginSlack_m, "min_clearance_m", min_clearance_m,
         "must exceed object_margin_m (the pads would touch the contacts at the open width)");
   check(min_slab_points >= 2, "min_slab_points", min_slab_points, "must be >= 2");
   check(fin(min_patch_share_in_cone) && min_patch_share_in_cone >= 0 && min_patch_share_in_cone <= 1,
@@ -656,7 +658,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
 
   // ---- 4-6. Per orientation: slabs, contacts, rejections.
   const double cos_cone = std::cos(std::atan(config.friction_coefficient));
-  const double max_contact_width = gripper.max_width_m - 2.0 * config.clearance_m;
+  const double max_contact_width = gripper.max_width_m - 2.0 * config.min_clearance_m;
   const double wsum = config.weight_antipodal + config.weight_centring + config.weight_clearance +
                       config.weight_top_down;
   const double sweep = config.pregrasp_distance_m;

@@ -33,11 +33,11 @@
 // 5. Rejections, in this order, each counted in GraspPlan: not antipodal (either patch normal, or
 //    the line between the contacts, outside the friction cone of half-angle atan(mu) about y_G,
 //    or fewer than min_patch_share_in_cone of a patch's points with their own normal inside it) ->
-//    too wide (contact width > max_width - 2 clearance_m) -> unreachable (see reachability below)
+//    too wide (contact width > max_width - 2 min_clearance_m) -> unreachable (see reachability below)
 //    -> not holding (the hold rule, GraspPlannerConfig::assumed_density_kg_m3) -> colliding.
 //    Antipodality is tested before the width so that an object too big for the hand is reported
 //    as such, not as "no antipodal pair" because of its corners.
-// 6. Collisions, at the open width (contact width + 2 clearance_m) over the whole straight approach
+// 6. Collisions, at the open width (contact width + 2 clearance_m, at most max_width) over the whole straight approach
 //    from the pregrasp pose (pregrasp_distance_m back along -z_G) to the grasp pose, i.e. the swept
 //    volume of every part (pads, finger links, palm, forearm cylinder): no scene point within
 //    collision_margin_m, no object point within object_margin_m (a pad landing on the object, the
@@ -143,6 +143,12 @@ struct GraspPlannerConfig {
   /// touch the contacts already at the open width). 1 cm absorbs the hand's calibration error (1
   /// cm, 3 deg by default in the simulator) and the completion's few millimetres.
   double clearance_m = 0.01;
+  /// An object wider than max_width - 2 clearance_m is still grasped with less room, down to
+  /// this on each side (the pads then open fully): the tuna can (8.6 cm), a lying wood block
+  /// (8.5 cm) or pudding box (8.9 cm) fit a 10-cm hand only so. A pad that lands on the object
+  /// because of the smaller room is a collision the tracked reaction corrects. Must exceed
+  /// object_margin_m and be at most clearance_m.
+  double min_clearance_m = 0.005;
   /// The pregrasp pose is the grasp pose moved back by this along -z_G; the hand moves straight
   /// from there (thesis §5: the last part of the approach is a straight line).
   double pregrasp_distance_m = 0.10;
