@@ -279,6 +279,15 @@ TEST(GraspPlanner, AnObjectNearlyAsWideAsTheHandIsGraspedWithTheJawsFullyOpen) {
   EXPECT_LE(horizontal(best.X_WG.translation() - c).norm(), 0.005);
   EXPECT_GE(gripperPlaneDistance(GripperModel{}, best.X_WG, best.width_m, 0.0, table()),
             GraspPlannerConfig{}.collision_margin_m);
+  // The tight grasps come last: a box 5 cm wide the other way is closed across the 5 cm, though
+  // a neighbour 2.6 cm beyond those pads scores that grasp's clearance lower.
+  GraspInput two_ways;
+  addBox(two_ways.object_W, {0.55, 0.0, kTableZ + 0.042}, 0.0, {0.088, 0.05, 0.084}, 0.003);
+  addBox(two_ways.scene_W, {0.55, 0.085, kTableZ + 0.05}, 0.0, {0.10, 0.02, 0.10}, 0.004);
+  two_ways.support_W = table();
+  const GraspPlan across = planGrasps(two_ways);
+  ASSERT_EQ(across.status, GraspPlanStatus::kPlanned) << across.message;
+  EXPECT_NEAR(across.best().contact_width_m, 0.05, 0.003);
   GraspPlannerConfig roomy;
   roomy.min_clearance_m = roomy.clearance_m;
   const GraspPlan none = planGrasps(in, {}, roomy);

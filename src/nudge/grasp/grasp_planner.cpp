@@ -856,9 +856,14 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   }
   plan.num_accepted = static_cast<int>(accepted.size());
 
-  // ---- 8. Best first, near-duplicates skipped.
-  std::stable_sort(accepted.begin(), accepted.end(),
-                   [](const Accepted& a, const Accepted& b) { return a.c.score > b.c.score; });
+  // ---- 8. Best first, near-duplicates skipped; grasps with less than clearance_m of room
+  // (min_clearance_m) only after every grasp with the full room.
+  const double roomy_width = gripper.max_width_m - 2.0 * config.clearance_m;
+  std::stable_sort(accepted.begin(), accepted.end(), [&](const Accepted& a, const Accepted& b) {
+    const bool tight_a = a.c.contact_width_m > roomy_width, tight_b = b.c.contact_width_m > roomy_width;
+    if (tight_a != tight_b) return tight_b;
+    return a.c.score > b.c.score;
+  });
   const double cos_dup = std::cos(config.duplicate_angle_deg * kDegToRad);
   for (const Accepted& a : accepted) {
     if (static_cast<int>(plan.candidates.size()) >= config.max_candidates) break;

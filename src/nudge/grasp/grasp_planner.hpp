@@ -49,7 +49,7 @@
 //    and, for a top grasp, at mid-height; clearance = min(1, distance of the swept gripper to the
 //    nearest scene point / clearance_scale_m); plus w_t cos(tilt), a small preference for top-down
 //    approaches among otherwise equal grasps (weight_top_down).
-// 8. Best first; near-duplicates of a better kept candidate (centre within
+// 8. Best first (those with less than clearance_m of room after all others); near-duplicates of a better kept candidate (centre within
 //    duplicate_distance_m, approach and closing axis within duplicate_angle_deg) are skipped;
 //    at most max_candidates are kept.
 //
@@ -146,7 +146,9 @@ struct GraspPlannerConfig {
   /// An object wider than max_width - 2 clearance_m is still grasped with less room, down to
   /// this on each side (the pads then open fully): the tuna can (8.6 cm), a lying wood block
   /// (8.5 cm) or pudding box (8.9 cm) fit a 10-cm hand only so. A pad that lands on the object
-  /// because of the smaller room is a collision the tracked reaction corrects. Must exceed
+  /// because of the smaller room is a collision the tracked reaction corrects. Such grasps come
+  /// after every grasp with the full room, whatever their scores: a potted meat can closed
+  /// across its 8.4 cm instead of its 5 cm gave up after 5 corrections. Must exceed
   /// object_margin_m and be at most clearance_m.
   double min_clearance_m = 0.005;
   /// The pregrasp pose is the grasp pose moved back by this along -z_G; the hand moves straight
