@@ -14,6 +14,14 @@ namespace {
 /// before the hand stopped, when the tracker has converged and the hand is nearest the object.
 constexpr std::size_t kTrackedFrames = 15;
 
+/// The calibration error the tracker measured (tracked^-1 * believed) over the last
+/// kTrackedFrames of `measured` (not empty), and how many frames that was.
+Eigen::Isometry3d trackedCalibration(const std::vector<Eigen::Isometry3d>& measured, int* frames) {
+  const std::size_t n = std::min(measured.size(), kTrackedFrames);
+  *frames = static_cast<int>(n);
+  return meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
+}
+
 template <typename T>
 std::string fault(const char* type, const char* field, const T& value,
                   const std::string& constraint) {
@@ -419,9 +427,8 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
       // GraspExecutorConfig::correct_before_close: the tracker's error, applied at the grasp.
       if (config.correct_before_close && config.strategy == ReactionStrategy::kTracked &&
           !measured.empty()) {
-        const std::size_t n = std::min<std::size_t>(measured.size(), kTrackedFrames);
-        const Eigen::Isometry3d calibration =
-            meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
+        int frames = 0;
+        const Eigen::Isometry3d calibration = trackedCalibration(measured, &frames);
         const Eigen::Isometry3d fixed = target.X_WG * calibration;
         const Eigen::Isometry3d delta = X_WG.inverse() * fixed;
         const double shift = delta.translation().norm();
@@ -430,7 +437,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
             shift <= config.close_correction_max_m) {
           move(fixed, config.approach_speed_m_per_s, config.approach_max_force_N);
           result.close_correction = delta;
-          result.close_correction_frames = static_cast<int>(n);
+          result.close_correction_frames = frames;
           X_WG = fixed;
         }
       }
@@ -460,9 +467,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     if (config.strategy == ReactionStrategy::kTracked && !measured.empty()) {
       // The last frames (up to 15, half a second) before the collision: the tracker has
       // converged, and they are the frames nearest to the object.
-      const std::size_t n = std::min<std::size_t>(measured.size(), kTrackedFrames);
-      e.measured_error = meanPose({measured.end() - static_cast<std::ptrdiff_t>(n), measured.end()});
-      e.measured_frames = static_cast<int>(n);
+      e.measured_error = trackedCalibration(measured, &e.measured_frames);
       e.offset = X_WG.inverse() * (target.X_WG * e.measured_error);
       e.offset_scale = 1.0;
     }
