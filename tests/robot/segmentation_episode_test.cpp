@@ -1,5 +1,6 @@
-// The episode's width test for abandoning objects the gripper cannot hold
-// (EpisodeConfig::max_object_width_m): narrowestHorizontalWidth against closed-form widths, and
+// The episode's tests for abandoning a selection that is no object the gripper can hold
+// (EpisodeConfig::max_object_width_m, min_object_height_m): narrowestHorizontalWidth and
+// heightQuantile against closed-form values, and
 // the validation of the new options. In the world: a push that moved nothing is not repeated
 // along the same direction after the restart that follows it.
 
@@ -10,6 +11,7 @@
 #include <cmath>
 #include <filesystem>
 
+#include "nudge/core/check.hpp"
 #include "nudge/core/rng.hpp"
 #include "nudge/sim/sim_robot.hpp"
 #include "nudge/sim/world.hpp"
@@ -52,12 +54,36 @@ TEST(NarrowestHorizontalWidth, RectanglesAndDiscs) {
   EXPECT_EQ(narrowestHorizontalWidth({}), 0.0);
 }
 
+TEST(HeightQuantile, OnATiltedSupport) {
+  // A support tilted by 10 deg about x through the origin; points at heights 0, 1, ..., 99 mm
+  // above it along its normal: the 90 % quantile is the 91st, 90 mm.
+  const Eigen::Vector3d n = Eigen::AngleAxisd(10.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()) *
+                            Eigen::Vector3d::UnitZ();
+  const Eigen::Vector4d support(n.x(), n.y(), n.z(), -0.75 * n.z());
+  std::vector<Eigen::Vector3f> p;
+  for (int i = 99; i >= 0; --i) {
+    const Eigen::Vector3d foot(0.01 * (i % 7), -0.02 * (i % 5), 0.75);  // on the plane: z = 0.75
+    const Eigen::Vector3d on = foot - n * (n.dot(foot) + support.w());  // exactly on it
+    p.push_back((on + 0.001 * i * n).cast<float>());
+  }
+  EXPECT_NEAR(heightQuantile(p, support, 0.9), 0.090, 1e-6);
+  EXPECT_NEAR(heightQuantile(p, support, 0.0), 0.0, 1e-6);
+  EXPECT_NEAR(heightQuantile(p, support, 1.0), 0.099, 1e-6);
+  EXPECT_TRUE(std::isnan(heightQuantile({}, support, 0.9)));
+  EXPECT_THROW(heightQuantile(p, support, 1.5), Error);
+}
+
 TEST(EpisodeConfig, AbandoningOptionsAreValidated) {
   EpisodeConfig c;
   EXPECT_EQ(c.validate(), "");
   c.max_object_width_m = -0.01;
   EXPECT_NE(c.validate().find("max_object_width_m"), std::string::npos);
   c.max_object_width_m = 0.085;
+  c.min_object_height_m = -0.001;
+  EXPECT_NE(c.validate().find("min_object_height_m"), std::string::npos);
+  c.min_object_height_m = 0.2;
+  EXPECT_NE(c.validate().find("min_object_height_m"), std::string::npos);
+  c.min_object_height_m = 0.015;
   c.max_abandoned_pushes = -1;
   EXPECT_NE(c.validate().find("max_abandoned_pushes"), std::string::npos);
 }

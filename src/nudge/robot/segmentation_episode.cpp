@@ -115,6 +115,8 @@ std::string EpisodeConfig::validate() const {
     e << "excluded_share = " << excluded_share << " must be in (0, 1]";
   else if (!(max_object_width_m >= 0.0))
     e << "max_object_width_m = " << max_object_width_m << " must be >= 0";
+  else if (!(min_object_height_m >= 0.0 && min_object_height_m <= 0.1))
+    e << "min_object_height_m = " << min_object_height_m << " must be in [0, 0.1]";
   else if (max_abandoned_pushes < 0)
     e << "max_abandoned_pushes = " << max_abandoned_pushes << " must be >= 0";
   else if (const std::string s3 = executor.validate(); !s3.empty())
@@ -148,6 +150,10 @@ class EpisodeAnalysis {
   /// §3.1 on the episode's first frame (taken with the hand out of view).
   void begin(const RgbdFrame& frame) {
     result_.initial_frame = frame;
+    if (config_.min_object_height_m > 0.0) {
+      const SupportPlaneFit fit = frameSupportPlane(frame, config_.hypotheses.height);
+      if (fit.valid) support_W_ = fit.plane_W;
+    }
     result_.initial = generateHypotheses(frame, config_.hypotheses);
     initial_ = result_.initial.hypotheses;
     segmenter_.setInitialHypotheses(initial_);
@@ -197,27 +203,39 @@ class EpisodeAnalysis {
         fresh_ = true;
       }
     }
-    abandonIfTooWide(rec);
+    abandonIfNoObject(rec);
     rec.hypotheses = segmenter_.hypotheses();
   }
 
-  /// EpisodeConfig::max_object_width_m: abandons the selected hypothesis if its confirmed
-  /// points are too wide already, and selects the next.
-  void abandonIfTooWide(PushRecord& rec) {
-    if (config_.max_object_width_m <= 0.0) return;
-    const TrackedHypothesis* selected = segmenter_.selected();
-    if (selected == nullptr) return;
-    const double width = narrowestHorizontalWidth(selected->confirmed().points_W);
-    if (width <= config_.max_object_width_m) return;
-    std::ostringstream why;
-    why.precision(3);
-    why << "hypothesis " << selected->id << " is " << 100.0 * width
-        << " cm wide at its narrowest, more than " << 100.0 * config_.max_object_width_m << " cm";
-    rec.abandoned_id = selected->id;
-    rec.abandoned_reason = why.str();
-    segmenter_.exclude(selected->id);
-    const TrackedHypothesis* next = segmenter_.selected();
-    rec.selected_id = next != nullptr ? next->id : -1;
+  /// EpisodeConfig::min_object_height_m and max_object_width_m: abandons the selected
+  /// hypothesis while its confirmed points lie flat on the support or are too wide already, and
+  /// selects the next.
+  void abandonIfNoObject(PushRecord& rec) {
+    for (;;) {
+      const TrackedHypothesis* selected = segmenter_.selected();
+      if (selected == nullptr) return;
+      const std::vector<Eigen::Vector3f>& confirmed = selected->confirmed().points_W;
+      std::ostringstream why;
+      why.precision(3);
+      const double height = support_W_.isZero() ? std::numeric_limits<double>::quiet_NaN()
+                                                : heightQuantile(confirmed, support_W_, 0.9);
+      const double width = config_.max_object_width_m > 0.0 ? narrowestHorizontalWidth(confirmed) : 0.0;
+      if (height < config_.min_object_height_m)
+        why << "hypothesis " << selected->id << " lies flat on the support (90 % of it below "
+            << 100.0 * height << " cm), not an object";
+      else if (width > config_.max_object_width_m)
+        why << "hypothesis " << selected->id << " is " << 100.0 * width
+            << " cm wide at its narrowest, more than " << 100.0 * config_.max_object_width_m << " cm";
+      else
+        return;
+      if (rec.abandoned_id < 0) {  // the first one is reported
+        rec.abandoned_id = selected->id;
+        rec.abandoned_reason = why.str();
+      }
+      segmenter_.exclude(selected->id);
+      const TrackedHypothesis* next = segmenter_.selected();
+      rec.selected_id = next != nullptr ? next->id : -1;
+    }
   }
 
   /// The tracked hypotheses are initial ones (nothing pushed since they were made).
@@ -257,6 +275,8 @@ class EpisodeAnalysis {
   EpisodeResult result_;  // initial frame and hypotheses, restarts
   std::vector<ObjectHypothesis> initial_;
   bool fresh_ = true;
+  /// The support plane of the first frame (zero if none was found or min_object_height_m = 0).
+  Eigen::Vector4d support_W_ = Eigen::Vector4d::Zero();
 };
 
 double secondsSince(std::chrono::steady_clock::time_point t0) {
@@ -264,6 +284,18 @@ double secondsSince(std::chrono::steady_clock::time_point t0) {
 }
 
 }  // namespace
+
+double heightQuantile(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector4d& support_W,
+                      double share) {
+  NUDGE_CHECK(share >= 0.0 && share <= 1.0, "heightQuantile: share ", share, " not in [0, 1]");
+  if (points.empty()) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> h;
+  h.reserve(points.size());
+  for (const Eigen::Vector3f& p : points) h.push_back(support_W.head<3>().dot(p.cast<double>()) + support_W.w());
+  const std::size_t k = std::min(h.size() - 1, static_cast<std::size_t>(share * static_cast<double>(h.size())));
+  std::nth_element(h.begin(), h.begin() + static_cast<std::ptrdiff_t>(k), h.end());
+  return h[k];
+}
 
 double narrowestHorizontalWidth(const std::vector<Eigen::Vector3f>& points) {
   if (points.size() < 10) return 0.0;

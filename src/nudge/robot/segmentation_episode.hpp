@@ -64,6 +64,13 @@ struct EpisodeConfig {
   /// confirmed points only grow with the pushes, so a partial view that is too wide stays so. A
   /// pipeline that grasps sets this to what its gripper can close around.
   double max_object_width_m = 0.0;
+  /// Height an object must rise above the support plane (the episode's first frame's,
+  /// frameSupportPlane) [m]: a selected hypothesis whose confirmed points lie lower — 90 % of
+  /// them below this — is a patch of the table that changed colour under the pushed object (or
+  /// its shadow) and was matched again, not an object; it is abandoned like one too wide. 0 =
+  /// off. 1.5 cm is above the table's noise (Kinect-like, ~5 mm at 70 cm) and below the lowest
+  /// YCB object lying down (the gelatin box, 2.8 cm).
+  double min_object_height_m = 0.015;
   /// Pushes spent on abandoned objects that do not count towards num_pushes, at most.
   int max_abandoned_pushes = 3;
   HypothesisConfig hypotheses;
@@ -122,7 +129,8 @@ struct PushRecord {
   std::vector<TrackedHypothesis> hypotheses;
   int selected_id = -1;  ///< the segmentation: the hypothesis with the most confirmed points
   bool restarted = false;  ///< the push moved nothing or lost the object: new hypotheses made
-  /// After this push the selected object was abandoned (EpisodeConfig::max_object_width_m): its
+  /// After this push the selected object was abandoned (EpisodeConfig::max_object_width_m,
+  /// min_object_height_m): its
   /// id (-1 = none) and why; selected_id is then the next best or -1.
   int abandoned_id = -1;
   std::string abandoned_reason;
@@ -145,6 +153,11 @@ struct EpisodeResult {
 /// the x-y plane, of the spread between their 2nd and 98th percentiles (a stray point does not
 /// widen it). 0 for fewer than 10 points.
 double narrowestHorizontalWidth(const std::vector<Eigen::Vector3f>& points);
+
+/// The height above `support_W` (n_x, n_y, n_z, d; n^T p + d = height) below which `share` of
+/// `points` lie [m], e.g. share = 0.9 for all but the highest tenth. NaN for no points.
+double heightQuantile(const std::vector<Eigen::Vector3f>& points, const Eigen::Vector4d& support_W,
+                      double share);
 
 /// Called after each push's analysis (progress output, ground-truth capture in evaluations).
 using PushObserver = std::function<void(const PushRecord&)>;
