@@ -305,6 +305,39 @@ TEST_F(GraspInWorldTest, ThumbLandingOnTheCanIsCorrectedTowardsTheThumbAndTheSec
   EXPECT_GT(liftedBy(), 0.08);
 }
 
+// A plan 2.5 cm off the can with no calibration error: the tracked strategy measures the hand
+// where it was sent, so re-sending it there would land the thumb on the can again. It steps
+// 1 cm towards the thumb instead (ReactionConfig::tracked_step_m), twice (1.5 cm off still puts
+// the thumb on the can: 1.15 cm of room per side), and lifts at 0.5 cm. Without the step
+// (tracked_step_below_m = 0) it repeats the approach and gives up.
+TEST_F(GraspInWorldTest, TrackedReactionStepsWhenTheHandWasWhereItWasSent) {
+  for (const bool step : {true, false}) {
+    SCOPED_TRACE(step ? "stepping" : "not stepping");
+    build(0.0, 0.0);
+    sim::SimRobot robot(*world_);
+    sim::SimCamera camera(*world_);
+    GraspExecutorConfig config;
+    config.strategy = ReactionStrategy::kTracked;
+    config.max_corrections = 3;
+    if (!step) config.tracked_step_below_m = 0.0;
+    const GraspExecutionResult r =
+        executeGrasp(robot, camera, world_->handGeometry(), target(0.025), config);
+    ASSERT_FALSE(r.collisions.empty()) << r.message;
+    EXPECT_EQ(r.collisions[0].colliding_jaw, 0);
+    if (step) {
+      EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kHeld) << r.message;
+      EXPECT_EQ(r.corrections, 2);
+      for (const GraspCollisionEvent& e : r.collisions) EXPECT_TRUE(e.stepped);
+      const Eigen::Vector3d d = r.X_WG_final.translation() - target(0.0).X_WG.translation();
+      EXPECT_NEAR(d.norm(), 0.005, 0.003);
+      EXPECT_GT(liftedBy(), 0.08);
+    } else {
+      EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kGaveUp) << r.message;
+      for (const GraspCollisionEvent& e : r.collisions) EXPECT_FALSE(e.stepped);
+    }
+  }
+}
+
 // The object check after a collision: the can's own points agree with a frame of the can; after
 // the can was moved 20 cm away, most of them see through to the table behind (measured 0.80: the
 // points of its lowest 2 cm lie within object_gone_m of the table).

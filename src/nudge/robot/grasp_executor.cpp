@@ -117,6 +117,7 @@ std::string ReactionConfig::validate() const {
   if (!std::isfinite(pivot_z_m)) return fault(t, "pivot_z_m", pivot_z_m, "finite");
   if (!(reversal_scale > 0 && reversal_scale <= 1))
     return fault(t, "reversal_scale", reversal_scale, "in (0, 1]");
+  if (!nonNegative(tracked_step_m)) return fault(t, "tracked_step_m", tracked_step_m, ">= 0 and finite");
   return {};
 }
 
@@ -146,8 +147,8 @@ Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
     return rotationAboutPivot(Eigen::Vector3d::UnitX(), -s * deg2rad(deg), config.pivot_z_m);
   };
   switch (strategy) {
-    case ReactionStrategy::kTranslate:
-    case ReactionStrategy::kTracked: return translation(config.translate_m);
+    case ReactionStrategy::kTranslate: return translation(config.translate_m);
+    case ReactionStrategy::kTracked: return translation(config.tracked_step_m);
     case ReactionStrategy::kRotate: return rotation(config.rotate_deg);
     case ReactionStrategy::kCombined:
       return translation(config.combined_m) * rotation(config.combined_deg);
@@ -306,6 +307,10 @@ std::string GraspExecutorConfig::validate() const {
     return fault(t, "close_correction_min_m", close_correction_min_m, ">= 0 and finite");
   if (!nonNegative(close_correction_min_deg))
     return fault(t, "close_correction_min_deg", close_correction_min_deg, ">= 0 and finite");
+  if (!nonNegative(tracked_step_below_m))
+    return fault(t, "tracked_step_below_m", tracked_step_below_m, ">= 0 and finite");
+  if (!nonNegative(tracked_step_below_deg))
+    return fault(t, "tracked_step_below_deg", tracked_step_below_deg, ">= 0 and finite");
   if (!(close_correction_max_m > close_correction_min_m && std::isfinite(close_correction_max_m)))
     return fault(t, "close_correction_max_m", close_correction_max_m,
                  "> close_correction_min_m and finite");
@@ -368,6 +373,9 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   }
 
   Eigen::Isometry3d X_WG = target.X_WG;  // the grasp pose, corrected as collisions occur
+  // kTracked: the steps taken where the calibration was not at fault, kept under every later
+  // correction by the tracker: the hand is sent to target.X_WG * shift * calibration.
+  Eigen::Isometry3d plan_shift = Eigen::Isometry3d::Identity();
   for (int approach = 0;; ++approach) {
     monitor.reset();
     robot.wait(config.settle_s);
@@ -429,7 +437,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
           !measured.empty()) {
         int frames = 0;
         const Eigen::Isometry3d calibration = trackedCalibration(measured, &frames);
-        const Eigen::Isometry3d fixed = target.X_WG * calibration;
+        const Eigen::Isometry3d fixed = target.X_WG * plan_shift * calibration;
         const Eigen::Isometry3d delta = X_WG.inverse() * fixed;
         const double shift = delta.translation().norm();
         const double turn_deg = Eigen::AngleAxisd(delta.linear()).angle() * 180.0 / M_PI;
@@ -464,12 +472,26 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     }
     e.offset = corrections.next(e.colliding_jaw);
     e.offset_scale = corrections.scale();
-    if (config.strategy == ReactionStrategy::kTracked && !measured.empty()) {
-      // The last frames (up to 15, half a second) before the collision: the tracker has
-      // converged, and they are the frames nearest to the object.
-      e.measured_error = trackedCalibration(measured, &e.measured_frames);
-      e.offset = X_WG.inverse() * (target.X_WG * e.measured_error);
-      e.offset_scale = 1.0;
+    if (config.strategy == ReactionStrategy::kTracked) {
+      const Eigen::Isometry3d step = e.offset;  // towards the colliding jaw, scaled on reversals
+      e.stepped = measured.empty();
+      if (!measured.empty()) {
+        // The last frames (up to 15, half a second) before the collision: the tracker has
+        // converged, and they are the frames nearest to the object.
+        e.measured_error = trackedCalibration(measured, &e.measured_frames);
+        e.offset = X_WG.inverse() * (target.X_WG * plan_shift * e.measured_error);
+        e.offset_scale = 1.0;
+        const double turn_deg = Eigen::AngleAxisd(e.offset.linear()).angle() * 180.0 / M_PI;
+        if (e.offset.translation().norm() < config.tracked_step_below_m &&
+            turn_deg < config.tracked_step_below_deg) {
+          e.stepped = true;
+          e.offset = X_WG.inverse() * (target.X_WG * plan_shift * step * e.measured_error);
+        }
+      }
+      if (e.stepped) {
+        plan_shift = plan_shift * step;
+        e.offset_scale = corrections.scale();
+      }
     }
     ++result.corrections;
     // 1. Straight back along the approach; 2. back again with half the offset applied.

@@ -63,7 +63,9 @@ enum class ReactionStrategy {
   /// tracked frames of the approach (the error is a fixed offset, sim_robot.hpp), so that the
   /// true hand reaches the planned pose. The thesis servoed the hand position visually during
   /// the approach (§6.3.2); here the measurement is used only after a collision, so that the
-  /// protocol of §6.3.2 still applies. Without tracked frames: kTranslate.
+  /// protocol of §6.3.2 still applies. Without tracked frames, or when they show the hand where
+  /// it was sent (GraspExecutorConfig::tracked_step_below_m), the collision is the plan's, not
+  /// the calibration's: a step of tracked_step_m towards the colliding jaw, kept from then on.
   kTracked,
 };
 /// "random", "translate", "rotate", "combined" or "tracked".
@@ -87,12 +89,18 @@ struct ReactionConfig {
   /// the jaws collide in turn for ever: a 1.5 cm error corrected by 2.5 cm leaves -1 cm, the other
   /// jaw collides, +2.5 cm brings back 1.5 cm. 0.5 halves the remaining error at each flip.
   double reversal_scale = 0.5;
+  /// kTracked's step when the calibration is not at fault (the pad lands on the object because
+  /// the planned shape is off by some millimetres, or a neighbour is in the way) [m]: the
+  /// completion's errors are around a centimetre, the calibration error kTranslate's 2.5 cm is
+  /// sized for has been measured away.
+  double tracked_step_m = 0.01;
 
   std::string validate() const;  ///< empty if valid, else the field at fault
 };
 
 /// The corrective offset X_GG' of one reaction (§5.2.2), to compose on the right of the grasp
-/// pose (X_WG' = X_WG * offset). kTracked (which needs the tracker) gives kTranslate's offset. `colliding_jaw`: 0 thumb (at -y of G), 1 finger (+y); -1
+/// pose (X_WG' = X_WG * offset). kTracked (which needs the tracker) gives kTranslate's offset
+/// with tracked_step_m. `colliding_jaw`: 0 thumb (at -y of G), 1 finger (+y); -1
 /// (unknown) falls back to a random jaw for the informed strategies. `rng` drives the random
 /// rotation and the fallback. Throws nudge::Error for an invalid config.
 Eigen::Isometry3d correctiveOffset(ReactionStrategy strategy, int colliding_jaw,
@@ -204,6 +212,13 @@ struct GraspExecutorConfig {
   double close_correction_min_m = 0.002;
   double close_correction_min_deg = 1.0;
   double close_correction_max_m = 0.04;
+  /// The tracked strategy after a collision: when the tracker's correction would move the hand
+  /// less than this (and turn it less than tracked_step_below_deg), the hand was where it was
+  /// sent and the same approach would collide again (the YCB wood block of heap 27: five
+  /// corrections of 0.1-0.4 mm, then gave up); the reaction steps instead
+  /// (ReactionConfig::tracked_step_m).
+  double tracked_step_below_m = 0.003;
+  double tracked_step_below_deg = 1.5;
   /// Camera frames per second of the monitored approach.
   double frame_period_s = 1.0 / 30.0;
   /// Run the visual collision detection (false: F/T only, for comparison).
@@ -227,6 +242,9 @@ struct GraspCollisionEvent {
   /// many frames it was averaged.
   Eigen::Isometry3d measured_error = Eigen::Isometry3d::Identity();
   int measured_frames = 0;
+  /// kTracked: the reaction stepped towards the colliding jaw (ReactionConfig::tracked_step_m)
+  /// because the tracker saw the hand where it was sent, or saw no hand.
+  bool stepped = false;
   double offset_scale = 1.0;  ///< CorrectionSequence::scale() of this offset
   double wrist_force_n = 0;
   /// The monitor's result of the frame that fired; its detector_input images (flow, masks) are

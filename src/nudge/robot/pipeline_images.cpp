@@ -201,8 +201,8 @@ cv::Mat drawCollisionEvent(const GraspCollisionEvent& event) {
                 event.approach + 1, collision::toString(event.source),
                 event.colliding_jaw == 0 ? "thumb" : event.colliding_jaw == 1 ? "finger" : "unknown",
                 event.jaw_from_vision ? " (vision)" : " (F/T)", event.wrist_force_n);
-  std::snprintf(line2, sizeof line2, "reaction: offset %.1f mm, %.1f deg (x%.2f)", 1000.0 * dt.norm(),
-                dr, event.offset_scale);
+  std::snprintf(line2, sizeof line2, "reaction: offset %.1f mm, %.1f deg (x%.2f)%s", 1000.0 * dt.norm(),
+                dr, event.offset_scale, event.stepped ? ", a step: the hand was where it was sent" : "");
   caption(img, line1, {10, 22});
   caption(img, line2, {10, 44});
   return img;
