@@ -272,6 +272,10 @@ std::string CollisionConfig::validate() const {
   if (os.tellp() == 0) {
     if (const std::string e = xmeans.validate(); !e.empty()) os << "CollisionConfig.xmeans: " << e;
   }
+  if (os.tellp() == 0) {
+    if (const std::string e = depth_motion.validate(); !e.empty())
+      os << "CollisionConfig.depth_motion: " << e;
+  }
   if (os.tellp() == 0 && min_vectors < xmeans.k_min)
     bad("min_vectors", min_vectors, ">= xmeans.k_min");
   return os.str();
@@ -813,6 +817,20 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     }
   }
 
+  // Motion along the line of sight (depth_motion.hpp): when the flow found none, the depth.
+  if (!r.vision_collision && config.depth_motion.enabled && kinematic && !in.depth1_m.empty()) {
+    r.depth_motion = detectDepthMotion(in.depth_m, in.depth1_m, in.camera, *in.X_C1C0, r.window,
+                                       in.ignore_mask, in.jaw_tips_px, config.depth_motion);
+    if (r.depth_motion.moved) {
+      r.vision_collision = true;
+      r.depth_collision = true;
+      const std::array<double, 2>& d = r.depth_motion.jaw_distance_px;
+      if (std::isfinite(d[0]) || std::isfinite(d[1]))
+        r.colliding_jaw = !std::isfinite(d[1]) || (std::isfinite(d[0]) && d[0] <= d[1]) ? 0 : 1;
+      r.jaw_distance_px = d;
+    }
+  }
+
   // Fusion with the wrist force.
   r.collision = r.vision_collision || r.ft_collision;
   r.source = r.vision_collision
@@ -823,7 +841,11 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
      << " in the window), k = " << r.k << ", sigma_r = " << r.residual_sigma_px << " px"
      << (r.ego_motion_used == EgoMotionModel::kKinematic ? " (kinematic ego-motion)" : "")
      << ego_note << "; ";
-  if (r.vision_collision) {
+  if (r.depth_collision) {
+    os << r.depth_motion.message;
+    if (r.colliding_jaw >= 0) os << ", nearest jaw " << r.colliding_jaw;
+    os << "; ";
+  } else if (r.vision_collision) {
     const FlowMotion& c = r.motions[static_cast<size_t>(r.colliding_motion)];
     os << "motion " << r.colliding_motion << " (" << c.clusters.size() << " clusters) moves ("
        << c.relative_flow_px.x() << ", " << c.relative_flow_px.y()

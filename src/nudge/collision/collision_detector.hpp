@@ -91,6 +91,10 @@
 //   tell a shadow from an object (a moving shadow edge is real image motion); the hand-coupled
 //   test is for those, and now marks what moves in any direction while the hand moves (the
 //   shadow of an arm falls across the table in its own direction).
+// - Motion along the line of sight (CollisionConfig::depth_motion, depth_motion.hpp): when the
+//   flow finds no collision, the two depth images are compared in the window, the previous one
+//   moved by the head's motion; a push straight away from or towards the camera changes the
+//   object's depth by its full length while it hardly moves in the image.
 // The vision decision is OR-ed with the wrist force (§5: tactile/force sensing is what vision
 // complements): CollisionResult::source says which fired.
 
@@ -103,6 +107,7 @@
 #include <string>
 #include <vector>
 
+#include "nudge/collision/depth_motion.hpp"
 #include "nudge/collision/xmeans.hpp"
 #include "nudge/core/camera_model.hpp"
 
@@ -317,6 +322,10 @@ struct CollisionConfig {
   /// of the arm's move ramps and below what tips a light object over.
   double ft_threshold_n = 4.0;
 
+  /// Motion along the line of sight from the two depth images (depth_motion.hpp), tested when
+  /// the flow found no collision; needs CollisionInput::depth_m, depth1_m and X_C1C0.
+  DepthMotionConfig depth_motion;
+
   /// X-means options for the flow features (§5.1.3), flowXMeansConfig() by default.
   /// min_vectors must be >= xmeans.k_min.
   XMeansConfig xmeans = flowXMeansConfig();
@@ -358,6 +367,8 @@ struct CollisionInput {
   /// CV_32FC1 of the flow's size, 0 or non-finite = invalid (those vectors take the median
   /// depth of the frame); empty = none.
   cv::Mat depth_m;
+  /// The current frame's depth [m] (CV_32FC1), for CollisionConfig::depth_motion; empty = none.
+  cv::Mat depth1_m;
   /// ... the intrinsics of both frames (width and height those of the flow) ...
   CameraModel camera;
   /// ... and the pose of the previous frame's camera C0 in the current one's C1, X_C1W * X_WC0
@@ -488,6 +499,12 @@ struct CollisionResult {
   int dominant_cluster = -1;          ///< the largest cluster
   std::vector<FlowMotion> motions;    ///< motions distinct from the ego-motion, largest first
   int colliding_motion = -1;          ///< the motion that fired (most window vectors), or -1
+
+  /// The depth test (CollisionConfig::depth_motion), run when the flow found no collision;
+  /// depth_collision: it fired, and vision_collision with it (colliding_motion stays -1, the
+  /// jaw is the one nearest to the moved cells).
+  DepthMotion depth_motion;
+  bool depth_collision = false;
 
   /// Collision localization (§5.2.1): the jaw whose fingertip is nearest to the colliding
   /// motion's vectors inside the window (0 thumb, 1 finger; -1 without a vision collision or

@@ -275,6 +275,7 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
   // whose pixels the flow vectors sit.
   if (kinematic_inputs) {
     in.depth_m = prev_depth;
+    in.depth1_m = frame.depth_m;
     in.camera = frame.camera;
     in.X_C1C0 = X_C1C0;
   }
