@@ -914,6 +914,40 @@ TEST(KinematicEgoMotion, ThresholdGrowsWithPredictedFlow) {
 
 // Without the poses or the depth the kinematic model falls back to the quadratic fit (and says
 // so); a depth image of the wrong type or a camera of another size is an invalid input.
+// CollisionConfig::depth_veto: the box's flow says it moved by (3, -2) px. With the current
+// depth showing the box moved by the same, the motion fires; with the depth unchanged (a
+// shadow or flow error over still geometry) its outline fits the ego-motion, not the flow, and
+// the motion is vetoed. Without the current depth nothing is vetoed.
+TEST(KinematicEgoMotion, DepthVetoesAFlowThatTheGeometryDoesNotFollow) {
+  const DepthScene scene;
+  const Eigen::Isometry3d still_head = Eigen::Isometry3d::Identity();
+  cv::Mat pushed = scene.flow(still_head, 0.2, 901);
+  movePatch(pushed, scene.box, {3.0, -2.0});
+  CollisionConfig config = kinematicConfig();
+  config.depth_motion.enabled = false;  // the flow's decision alone
+  CollisionInput in = scene.input(pushed, still_head);
+  const CollisionResult without = detectCollision(in, config);
+  ASSERT_TRUE(without.vision_collision) << without.message;
+
+  cv::Mat moved(scene.depth.size(), CV_32FC1, cv::Scalar(0.8));
+  scene.depth(cv::Rect(0, 0, kW, 150)).copyTo(moved(cv::Rect(0, 0, kW, 150)));
+  moved(scene.box + cv::Point(3, -2)).setTo(0.5);
+  in.depth1_m = moved;
+  const CollisionResult follows = detectCollision(in, config);
+  EXPECT_TRUE(follows.vision_collision) << follows.message;
+  const FlowMotion& m = follows.motions[static_cast<size_t>(follows.colliding_motion)];
+  EXPECT_GT(m.depth_flow_better, 20);
+  EXPECT_EQ(m.depth_ego_better, 0);
+
+  in.depth1_m = scene.depth;  // the geometry did not move
+  const CollisionResult still = detectCollision(in, config);
+  EXPECT_FALSE(still.vision_collision) << still.message;
+  ASSERT_FALSE(still.motions.empty());
+  EXPECT_TRUE(still.motions.front().depth_vetoed);
+  EXPECT_GT(still.motions.front().depth_ego_better, 20);
+  EXPECT_NE(still.message.find("depth does not move"), std::string::npos);
+}
+
 TEST(KinematicEgoMotion, FallbackAndInvalidInputs) {
   const DepthScene scene;
   const Eigen::Isometry3d X = headMotion(0.5, 0.0, Eigen::Vector3d::Zero());

@@ -253,6 +253,11 @@ std::string CollisionConfig::validate() const {
     bad("min_relative_motion_sigma", min_relative_motion_sigma, "finite and >= 0");
   if (!(min_photometric_support >= 0.0 && min_photometric_support < 1.0))
     bad("min_photometric_support", min_photometric_support, "in [0, 1)");
+  if (!(depth_veto_margin_m > 0.0 && depth_veto_margin_m < 0.02))
+    bad("depth_veto_margin_m", depth_veto_margin_m, "in (0, 0.02)");
+  if (depth_veto_min_pixels < 1) bad("depth_veto_min_pixels", depth_veto_min_pixels, ">= 1");
+  if (!(depth_veto_ratio >= 1.0 && std::isfinite(depth_veto_ratio)))
+    bad("depth_veto_ratio", depth_veto_ratio, ">= 1 and finite");
   if (photometric_patch_radius_px < 0 || photometric_patch_radius_px > 16)
     bad("photometric_patch_radius_px", photometric_patch_radius_px, "in [0, 16]");
   if (min_hand_vectors < 1) bad("min_hand_vectors", min_hand_vectors, ">= 1");
@@ -752,6 +757,46 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     }
   }
 
+  // Geometric confirmation (CollisionConfig::depth_veto): does the depth move with the flow?
+  const bool have_depths = kinematic && in.depth1_m.type() == CV_32FC1 && in.depth1_m.size() == size;
+  if (config.depth_veto && have_depths) {
+    const int pr = config.photometric_patch_radius_px;
+    const double margin = config.depth_veto_margin_m, cap = 0.02;
+    auto depthAt = [&](double x, double y) -> double {
+      const int xi = static_cast<int>(std::lround(x)), yi = static_cast<int>(std::lround(y));
+      if (xi < 0 || yi < 0 || xi >= size.width || yi >= size.height) return NAN;
+      const float d = in.depth1_m.at<float>(yi, xi);
+      return std::isfinite(d) && d > 0.0f ? d : NAN;
+    };
+    for (int i = 0; i < n; ++i) {
+      const int g = group[static_cast<size_t>(xm.labels[i])];
+      if (g < 0 || !s.in_window[i]) continue;
+      FlowMotion& m = r.motions[static_cast<size_t>(g)];
+      if (!passesWindowTests(m)) continue;
+      const double ego_x = s.fx[i] - (rx[i] - ego_reference.x());
+      const double ego_y = s.fy[i] - (ry[i] - ego_reference.y());
+      for (int dy = -pr; dy <= pr; ++dy) {
+        const int y = static_cast<int>(s.v[i]) + dy;
+        if (y < 0 || y >= size.height) continue;
+        for (int dx = -pr; dx <= pr; ++dx) {
+          const int x = static_cast<int>(s.u[i]) + dx;
+          if (x < 0 || x >= size.width) continue;
+          const float d0 = in.depth_m.at<float>(y, x);
+          if (!(std::isfinite(d0) && d0 > 0.0f)) continue;
+          const double z = (*in.X_C1C0 * in.camera.backProject(x, y, d0)).z();
+          const double de = depthAt(x + ego_x, y + ego_y), df = depthAt(x + s.fx[i], y + s.fy[i]);
+          if (!std::isfinite(de) || !std::isfinite(df)) continue;
+          const double ae = std::min(std::abs(de - z), cap), af = std::min(std::abs(df - z), cap);
+          if (af < ae - margin) ++m.depth_flow_better;
+          else if (ae < af - margin) ++m.depth_ego_better;
+        }
+      }
+    }
+    for (FlowMotion& m : r.motions)
+      m.depth_vetoed = m.depth_ego_better >= config.depth_veto_min_pixels &&
+                       m.depth_ego_better >= config.depth_veto_ratio * m.depth_flow_better;
+  }
+
   // Largest first (ties by first cluster), then the cluster -> motion indices.
   std::stable_sort(r.motions.begin(), r.motions.end(),
                    [](const FlowMotion& a, const FlowMotion& b) { return a.n > b.n; });
@@ -763,8 +808,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // most window vectors (ties: the larger window fraction) is the collision.
   for (int g = 0; g < num_groups; ++g) {
     FlowMotion& m = r.motions[static_cast<size_t>(g)];
-    m.collision =
-        passesWindowTests(m) && !(m.photometric_support < config.min_photometric_support);
+    m.collision = passesWindowTests(m) &&
+                  !(m.photometric_support < config.min_photometric_support) && !m.depth_vetoed;
     if (!m.collision) continue;
     if (r.colliding_motion < 0) {
       r.colliding_motion = g;
@@ -865,6 +910,9 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
        << (best->hand_coupled ? ", hand-coupled" : "");
     if (std::isfinite(best->photometric_support))
       os << ", photometric support " << best->photometric_support;
+    if (best->depth_vetoed)
+      os << ", depth does not move with it (" << best->depth_ego_better << " px against "
+         << best->depth_flow_better << ")";
     os << "); ";
   }
   os << "collision: " << toString(r.source) << ft_note;

@@ -94,7 +94,8 @@
 // - Motion along the line of sight (CollisionConfig::depth_motion, depth_motion.hpp): when the
 //   flow finds no collision, the two depth images are compared in the window, the previous one
 //   moved by the head's motion; a push straight away from or towards the camera changes the
-//   object's depth by its full length while it hardly moves in the image.
+//   object's depth by its full length while it hardly moves in the image. The same depth
+//   images veto a flow motion that the geometry does not follow (CollisionConfig::depth_veto).
 // The vision decision is OR-ed with the wrist force (§5: tactile/force sensing is what vision
 // complements): CollisionResult::source says which fired.
 
@@ -261,6 +262,20 @@ struct CollisionConfig {
   /// (held out) 0.00 / 0.05; the cost: 90 deg 0.80 / 0.80, 0.68 / 0.72, 0.80 / 0.90, every
   /// other figure unchanged.
   double min_photometric_support = 0.6;
+  /// Geometric confirmation (needs both depth images and the poses, as depth_motion): over the
+  /// same patches, the current depth sampled where the flow puts each pixel and where the
+  /// ego-motion puts it is compared with the depth the pixel's point has after the head's
+  /// motion (errors capped at 2 cm). A moved object carries its depth, outline included, along
+  /// the flow; a shadow or a flow error over still geometry does not. A motion is vetoed when at
+  /// least depth_veto_min_pixels pixels fit the ego-motion better by depth_veto_margin_m and
+  /// they are depth_veto_ratio times those that fit the flow better (smooth surfaces, where
+  /// both fit, count for neither).
+  /// Measured in nudge eval collision: false positives 0.10 -> 0.06 (procedural seeds 1-25),
+  /// 0.16 -> 0.14 (YCB), every detection figure unchanged.
+  bool depth_veto = true;
+  double depth_veto_margin_m = 0.004;
+  int depth_veto_min_pixels = 10;
+  double depth_veto_ratio = 2.0;
   /// Patch radius r of the photometric confirmation [px]: 2 = 5 x 5 px, so the patches of the
   /// grid vectors (stride 8) do not overlap.
   int photometric_patch_radius_px = 2;
@@ -451,8 +466,13 @@ struct FlowMotion {
   /// much better its flow explains the image change than the ego-motion does; NaN when not
   /// measured (no images, or it failed the window tests).
   double photometric_support = std::numeric_limits<double>::quiet_NaN();
-  /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors, not hand_coupled and, when
-  /// measured, photometric_support >= min_photometric_support.
+  /// CollisionConfig::depth_veto: patch pixels whose depth fits the flow / the ego-motion
+  /// better, and whether that vetoed the motion.
+  int depth_flow_better = 0;
+  int depth_ego_better = 0;
+  bool depth_vetoed = false;
+  /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors, not hand_coupled, not
+  /// depth_vetoed and, when measured, photometric_support >= min_photometric_support.
   bool collision = false;
 };
 
