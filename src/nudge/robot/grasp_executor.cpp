@@ -374,7 +374,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
 
   Eigen::Isometry3d X_WG = target.X_WG;  // the grasp pose, corrected as collisions occur
   // kTracked: the steps taken where the calibration was not at fault, kept under every later
-  // correction by the tracker: the hand is sent to target.X_WG * shift * calibration.
+  // correction by the tracker: the hand is sent to target.X_WG * plan_shift * calibration.
   Eigen::Isometry3d plan_shift = Eigen::Isometry3d::Identity();
   for (int approach = 0;; ++approach) {
     monitor.reset();
