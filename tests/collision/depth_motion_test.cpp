@@ -39,14 +39,12 @@ cv::Mat scene(double box_shift_m, double noise, Rng& rng, const Eigen::Isometry3
       const Eigen::Vector3d o = X_0.translation();
       const Eigen::Vector3d dir = X_0.linear() * Eigen::Vector3d((u - cam.cx) / cam.fx, (v - cam.cy) / cam.fy, 1.0);
       double t = (0.7 - o.z()) / dir.z();
-      const Eigen::Vector3d p = o + t * dir;
       const double bz = 0.65 + box_shift_m;
       const double tb = (bz - o.z()) / dir.z();
       const Eigen::Vector3d pb = o + tb * dir;
       // The box face spans x, y in [-0.03, 0.03] at the reference depth.
       if (std::abs(pb.x()) <= 0.03 && std::abs(pb.y()) <= 0.03) t = tb;
       const double z = (X_C0 * (o + t * dir)).z();
-      (void)p;
       d.at<float>(v, u) = static_cast<float>(z + (noise > 0 ? noise * rng.normal() : 0.0));
     }
   return d;

@@ -219,7 +219,10 @@ class EpisodeAnalysis {
       why.precision(3);
       const double height = support_W_.isZero() ? std::numeric_limits<double>::quiet_NaN()
                                                 : heightQuantile(confirmed, support_W_, 0.9);
-      const double width = config_.max_object_width_m > 0.0 ? narrowestHorizontalWidth(confirmed) : 0.0;
+      // The width only when the height passed (narrowestHorizontalWidth sorts 36 projections).
+      const double width = height < config_.min_object_height_m || config_.max_object_width_m <= 0.0
+                               ? 0.0
+                               : narrowestHorizontalWidth(confirmed);
       if (height < config_.min_object_height_m)
         why << "hypothesis " << selected->id << " lies flat on the support (90 % of it below "
             << 100.0 * height << " cm), not an object";
