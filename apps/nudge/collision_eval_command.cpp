@@ -24,6 +24,7 @@ Run registerEvalCollision(CLI::App& eval) {
     std::string flow = "dis";
     std::string window = "object";
     double photometric = collision::CollisionConfig{}.min_photometric_support;
+    int depth_confirm = collision::CollisionConfig{}.depth_confirm_min_pixels;
   };
   auto o = std::make_shared<Options>();
   CLI::App* sub = eval.add_subcommand(
@@ -52,6 +53,11 @@ Run registerEvalCollision(CLI::App& eval) {
                   "ego-motion (0 = test off)")
       ->check(CLI::Range(0.0, 0.99))
       ->capture_default_str();
+  sub->add_option("--depth-confirm", o->depth_confirm,
+                  "Patch pixels whose depth must follow a motion's flow better than the "
+                  "ego-motion, where the depth is valid (0 = test off)")
+      ->check(CLI::Range(0, 1000))
+      ->capture_default_str();
   sub->add_option("--json", o->json, "Write the figures and per-trial detail to this file")->required();
   return [o]() {
     eval::CollisionEvalConfig config;
@@ -62,6 +68,7 @@ Run registerEvalCollision(CLI::App& eval) {
         o->flow == "dis" ? collision::FlowMethod::kDis : collision::FlowMethod::kFarneback;
     config.window_from_object = o->window == "object";
     config.monitor.detector.min_photometric_support = o->photometric;
+    config.monitor.detector.depth_confirm_min_pixels = o->depth_confirm;
     if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
     ensureWritableDir(std::filesystem::absolute(std::filesystem::path(o->json)).parent_path());
     const eval::CollisionEvalResult r = eval::evaluateCollision(

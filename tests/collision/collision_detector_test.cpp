@@ -948,6 +948,71 @@ TEST(KinematicEgoMotion, DepthVetoesAFlowThatTheGeometryDoesNotFollow) {
   EXPECT_NE(still.message.find("depth does not move"), std::string::npos);
 }
 
+// CollisionConfig::depth_confirm_min_pixels: the flow moves a patch inside the box's flat face
+// by (3, -2) px, the depth does not move (a highlight sliding over a glossy face). Both the
+// flow and the ego-motion put every patch pixel on the face at 0.5 m, so nothing vetoes the
+// motion, and nothing confirms it: it does not fire. Where the sensor saw no depth on the face
+// (both frames 0 there) the motion is not held to the test and fires.
+TEST(KinematicEgoMotion, DepthMustConfirmAFlowWhereItIsValid) {
+  const DepthScene scene;
+  const Eigen::Isometry3d still_head = Eigen::Isometry3d::Identity();
+  const cv::Rect face(342, 240, 40, 40);  // inside the box, 10 px from its outline
+  cv::Mat slid = scene.flow(still_head, 0.2, 902);
+  movePatch(slid, face, {3.0, -2.0});
+  CollisionConfig config = kinematicConfig();
+  config.depth_motion.enabled = false;  // the flow's decision alone
+  CollisionInput in = scene.input(slid, still_head);
+  in.depth1_m = scene.depth;
+  const CollisionResult still = detectCollision(in, config);
+  EXPECT_FALSE(still.vision_collision) << still.message;
+  ASSERT_FALSE(still.motions.empty());
+  const FlowMotion& m = still.motions.front();
+  EXPECT_TRUE(m.depth_unconfirmed);
+  EXPECT_FALSE(m.depth_vetoed);
+  EXPECT_EQ(m.depth_flow_better, 0);
+  EXPECT_EQ(m.depth_ego_better, 0);
+  EXPECT_GE(m.depth_checked, config.depth_confirm_min_checked);
+  EXPECT_NE(still.message.find("depth does not confirm"), std::string::npos) << still.message;
+
+  config.depth_confirm_min_pixels = 0;  // off: the motion fires as before
+  EXPECT_TRUE(detectCollision(in, config).vision_collision);
+  config.depth_confirm_min_pixels = CollisionConfig{}.depth_confirm_min_pixels;
+
+  cv::Mat unseen = scene.depth.clone();
+  unseen(scene.box).setTo(0.0);
+  in.depth_m = unseen;
+  in.depth1_m = unseen;
+  const CollisionResult blind = detectCollision(in, config);
+  EXPECT_TRUE(blind.vision_collision) << blind.message;
+  ASSERT_GE(blind.colliding_motion, 0);
+  EXPECT_EQ(blind.motions[static_cast<size_t>(blind.colliding_motion)].depth_checked, 0);
+
+  config.depth_confirm_min_pixels = -1;
+  EXPECT_THROW(detectCollision(in, config), Error);
+}
+
+// predictedEgoFlowField is predictedEgoFlow at every pixel: on the box, the table and the
+// wall, and in the hole (0 depth), where the given fallback depth stands in. A depth of
+// another type or size than the camera's throws.
+TEST(KinematicEgoMotion, FlowFieldIsThePerPixelPrediction) {
+  const DepthScene scene;
+  const CameraModel cam = testCamera();
+  const Eigen::Isometry3d X = headMotion(1.5, -0.8, {0.004, -0.002, 0.003});
+  const cv::Mat field = predictedEgoFlowField(cam, X, scene.depth, 0.9);
+  ASSERT_EQ(field.type(), CV_32FC2);
+  ASSERT_EQ(field.size(), scene.depth.size());
+  for (const auto& [u, v] : {std::pair{0, 0}, {350, 250}, {639, 479}, {100, 100}, {10, 450}}) {
+    const float d = scene.depth.at<float>(v, u);
+    const Eigen::Vector2d e = *predictedEgoFlow(cam, X, u, v, d > 0.0f ? d : 0.9);
+    const cv::Vec2f f = field.at<cv::Vec2f>(v, u);
+    EXPECT_NEAR(f[0], e.x(), 1e-3) << u << "," << v;
+    EXPECT_NEAR(f[1], e.y(), 1e-3) << u << "," << v;
+  }
+  EXPECT_THROW(predictedEgoFlowField(cam, X, cv::Mat(kH, kW, CV_16UC1, cv::Scalar(0))), Error);
+  EXPECT_THROW(predictedEgoFlowField(cam, X, cv::Mat(kH / 2, kW, CV_32FC1, cv::Scalar(1))),
+               Error);
+}
+
 TEST(KinematicEgoMotion, FallbackAndInvalidInputs) {
   const DepthScene scene;
   const Eigen::Isometry3d X = headMotion(0.5, 0.0, Eigen::Vector3d::Zero());
@@ -977,6 +1042,44 @@ TEST(KinematicEgoMotion, FallbackAndInvalidInputs) {
 // flow vector slid along the stripes by 2 px explains as much as the ego-motion, so its
 // photometric support is ~0 (only the images' noise differs) and it does not fire; a patch
 // that the images show moved across them by 2 px does. Images of another size are reported, not used.
+// CollisionConfig::border_margin_px: with the whole image moving 20 px down (a head tilt), the
+// grid rows whose points leave the view (v + 20 > 480 - 2: v = 460, 468, 476, 80 vectors each)
+// are not used; with 0.5 px every row is, and with no margin v = 460 (ending at 480) is.
+TEST(CollisionDetector, VectorsWhosePointsLeaveTheImageAreNotUsed) {
+  const HandScene scene;
+  cv::Mat slow = field(translation(0.0, 0.5), 0.0, 31);
+  cv::Mat fast = field(translation(0.0, 20.0), 0.0, 31);
+  scene.paintHand(slow);
+  scene.paintHand(fast);
+  const CollisionResult a = detectCollision(scene.input(slow));
+  const CollisionResult b = detectCollision(scene.input(fast));
+  EXPECT_EQ(b.num_vectors, a.num_vectors - 3 * 80);
+  CollisionConfig none;
+  none.border_margin_px = 0;
+  EXPECT_EQ(detectCollision(scene.input(fast), none).num_vectors, a.num_vectors - 2 * 80);
+  none.border_margin_px = -1;
+  EXPECT_THROW(detectCollision(scene.input(fast), none), Error);
+}
+
+// The same with the kinematic ego-motion, where the flow at the rows that left the view is
+// garbage that ends inside it (here 2 px, against the head's ~20): the prediction says those
+// points left, so they are not used and make no motion.
+TEST(KinematicEgoMotion, PointsPredictedToLeaveTheImageAreNotUsed) {
+  const DepthScene scene;
+  const Eigen::Isometry3d still = Eigen::Isometry3d::Identity();
+  const Eigen::Isometry3d tilt = headMotion(0.0, -2.0, Eigen::Vector3d::Zero());
+  const std::optional<Eigen::Vector2d> e = predictedEgoFlow(testCamera(), tilt, 320, 470, 0.8);
+  ASSERT_TRUE(e.has_value());
+  ASSERT_GT(e->y(), 15.0);  // the image moves down
+  cv::Mat flow = scene.flow(tilt, 0.05, 34);
+  flow(cv::Rect(0, 456, kW, kH - 456)).setTo(cv::Vec2f(0.0f, 2.0f));
+  const CollisionResult r = detectCollision(scene.input(flow, tilt), kinematicConfig());
+  const CollisionResult rest =
+      detectCollision(scene.input(scene.flow(still, 0.05, 34), still), kinematicConfig());
+  EXPECT_LE(r.num_vectors, rest.num_vectors - 3 * 80);
+  for (const FlowMotion& m : r.motions) EXPECT_LT(m.centroid_px.y(), 440.0);
+}
+
 TEST(CollisionDetector, PhotometricSupportOfAnApertureError) {
   const HandScene scene;
   const cv::Rect patch(336, 236, 48, 48);
@@ -994,6 +1097,7 @@ TEST(CollisionDetector, PhotometricSupportOfAnApertureError) {
   const cv::Mat prev = stripes(0), next = stripes(3);  // ego-motion: 3 px to the right
   CollisionConfig config;
   config.min_photometric_support = 0.7;
+  config.aperture_min_ratio = 0.0;  // the photometric test alone (the aperture weighting below)
   for (bool along : {true, false}) {
     cv::Mat flow = field(translation(3.0, 0.0), 0.05, 11);
     scene.paintHand(flow);
@@ -1011,6 +1115,18 @@ TEST(CollisionDetector, PhotometricSupportOfAnApertureError) {
     const CollisionResult r = detectCollision(in, config);
     ASSERT_EQ(r.vision_status, VisionStatus::kOk) << r.message;
     ASSERT_FALSE(r.motions.empty()) << r.message;
+    // CollisionConfig::aperture_min_ratio: on the stripes (structure tensor of rank ~1) the
+    // slide along them is aperture-limited and does not fire, even without the photometric
+    // test; the move across them is not, and fires.
+    CollisionConfig aperture;
+    aperture.min_photometric_support = 0.0;
+    const CollisionResult weighted = detectCollision(in, aperture);
+    ASSERT_FALSE(weighted.motions.empty()) << weighted.message;
+    EXPECT_EQ(weighted.motions.front().aperture_limited, along) << weighted.message;
+    const double kept = weighted.motions.front().aperture_flow_px.norm();
+    if (along) EXPECT_LT(kept, 0.3) << weighted.message;
+    else EXPECT_GT(kept, 1.5) << weighted.message;  // of the 2 px across the stripes
+    EXPECT_EQ(weighted.vision_collision, !along) << weighted.message;
     const FlowMotion& m = r.motions.front();
     ASSERT_TRUE(std::isfinite(m.photometric_support)) << r.message;
     if (along) {

@@ -227,6 +227,40 @@ TEST(OpticalFlow, TextureMaskOnTypicalFrames) {
   EXPECT_EQ(ro.valid_fraction, 1.0);
 }
 
+// OpticalFlow::compute's initial flow. A texture repeating every 16 px moved by (19, 2) looks
+// moved by (3, 2) as well: from scratch both methods find the short one; given the true motion
+// as the guess (what the head's kinematics predict for a still scene), DIS keeps it, and
+// Farneback, which does not use the guess, still finds (3, 2). A guess of another size or type
+// is an error.
+TEST(OpticalFlow, InitialFlowIsUsed) {
+  const cv::Mat tile = texture(16, 16, 7);
+  cv::Mat big;
+  cv::repeat(tile, (kH + 64) / 16, (kW + 64) / 16, big);
+  const cv::Mat prev = big(cv::Rect(32, 32, kW, kH)).clone();
+  const cv::Mat next = big(cv::Rect(32 - 19, 32 - 2, kW, kH)).clone();
+  const cv::Mat guess(kH, kW, CV_32FC2, cv::Scalar(19.0, 2.0));
+  for (FlowMethod method : {FlowMethod::kDis, FlowMethod::kFarneback}) {
+    FlowConfig config;
+    config.method = method;
+    OpticalFlow estimator(config);
+    const FlowStats scratch = interiorStats(estimator.compute(prev, next).flow, 3, 2);
+    EXPECT_GT(scratch.within_half_px, 0.9) << static_cast<int>(method);
+    if (method == FlowMethod::kFarneback) {
+      const FlowStats same = interiorStats(estimator.compute(prev, next, guess).flow, 3, 2);
+      EXPECT_GT(same.within_half_px, 0.9);
+      continue;
+    }
+    const FlowStats guided = interiorStats(estimator.compute(prev, next, guess).flow, 19, 2);
+    EXPECT_NEAR(guided.mean[0], 19.0, 0.2) << static_cast<int>(method);
+    EXPECT_NEAR(guided.mean[1], 2.0, 0.2) << static_cast<int>(method);
+    EXPECT_GT(guided.within_half_px, 0.9) << static_cast<int>(method);
+  }
+  OpticalFlow estimator;
+  EXPECT_THROW(estimator.compute(prev, next, cv::Mat(kH, kW, CV_32FC1, cv::Scalar(0))), Error);
+  EXPECT_THROW(estimator.compute(prev, next, cv::Mat(kH / 2, kW, CV_32FC2, cv::Scalar(0, 0))),
+               Error);
+}
+
 TEST(OpticalFlow, BadInputThrows) {
   const cv::Mat a = texture(120, 160, 1);
   auto expectError = [](auto&& fn, const char* needle) {

@@ -1,6 +1,7 @@
 #include "nudge/collision/collision_detector.hpp"
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
 #include <opencv2/imgproc.hpp>
@@ -214,6 +215,12 @@ std::string CollisionConfig::validate() const {
   auto positive = [](double v) { return v > 0.0 && std::isfinite(v); };
   if (grid_stride_px < 1 || grid_stride_px > 64)
     bad("grid_stride_px", grid_stride_px, "in [1, 64]");
+  if (!(aperture_min_ratio >= 0.0 && aperture_min_ratio <= 1.0))
+    bad("aperture_min_ratio", aperture_min_ratio, "in [0, 1]");
+  if (aperture_window_radius_px < 1 || aperture_window_radius_px > 16)
+    bad("aperture_window_radius_px", aperture_window_radius_px, "in [1, 16]");
+  if (border_margin_px < 0 || border_margin_px > 64)
+    bad("border_margin_px", border_margin_px, "in [0, 64]");
   if (mask_dilation_px < 0 || mask_dilation_px > 100)
     bad("mask_dilation_px", mask_dilation_px, "in [0, 100]");
   if (min_vectors < 16)
@@ -258,6 +265,10 @@ std::string CollisionConfig::validate() const {
   if (depth_veto_min_pixels < 1) bad("depth_veto_min_pixels", depth_veto_min_pixels, ">= 1");
   if (!(depth_veto_ratio >= 1.0 && std::isfinite(depth_veto_ratio)))
     bad("depth_veto_ratio", depth_veto_ratio, ">= 1 and finite");
+  if (depth_confirm_min_pixels < 0)
+    bad("depth_confirm_min_pixels", depth_confirm_min_pixels, ">= 0");
+  if (depth_confirm_min_checked < 1)
+    bad("depth_confirm_min_checked", depth_confirm_min_checked, ">= 1");
   if (photometric_patch_radius_px < 0 || photometric_patch_radius_px > 16)
     bad("photometric_patch_radius_px", photometric_patch_radius_px, "in [0, 16]");
   if (min_hand_vectors < 1) bad("min_hand_vectors", min_hand_vectors, ">= 1");
@@ -300,6 +311,47 @@ std::optional<Eigen::Vector2d> predictedEgoFlow(const CameraModel& camera,
   const std::optional<Eigen::Vector2d> q = camera.project(X_C1C0 * camera.backProject(u, v, depth_m));
   if (!q) return std::nullopt;
   return *q - Eigen::Vector2d(u, v);
+}
+
+cv::Mat predictedEgoFlowField(const CameraModel& camera, const Eigen::Isometry3d& X_C1C0,
+                              const cv::Mat& depth_m, double fallback_depth_m) {
+  NUDGE_CHECK(depth_m.type() == CV_32FC1 && depth_m.cols == camera.width &&
+                  depth_m.rows == camera.height,
+              "ego-motion flow field: depth ", depth_m.cols, "x", depth_m.rows,
+              " must be CV_32FC1 of the camera's ", camera.width, "x", camera.height);
+  double fallback = fallback_depth_m;
+  if (!(std::isfinite(fallback) && fallback > 0.0)) {
+    std::vector<double> depths;
+    for (int v = 4; v < depth_m.rows; v += 8) {
+      const float* d = depth_m.ptr<float>(v);
+      for (int u = 4; u < depth_m.cols; u += 8)
+        if (std::isfinite(d[u]) && d[u] > 0.0f) depths.push_back(d[u]);
+    }
+    fallback = depths.empty() ? 1.0 : median(depths);
+  }
+  // p1 = z R K^-1 (u, v, 1) + t: along a row the ray is a + u b, so a pixel costs a few
+  // multiply-adds and one division.
+  const Eigen::Matrix3d R = X_C1C0.linear();
+  const Eigen::Vector3d t = X_C1C0.translation();
+  const Eigen::Vector3d b = R * Eigen::Vector3d(1.0 / camera.fx, 0.0, 0.0);
+  cv::Mat field(depth_m.size(), CV_32FC2);
+  for (int v = 0; v < depth_m.rows; ++v) {
+    const float* d = depth_m.ptr<float>(v);
+    cv::Vec2f* out = field.ptr<cv::Vec2f>(v);
+    const Eigen::Vector3d a =
+        R * Eigen::Vector3d(-camera.cx / camera.fx, (v - camera.cy) / camera.fy, 1.0);
+    for (int u = 0; u < depth_m.cols; ++u) {
+      const double z = std::isfinite(d[u]) && d[u] > 0.0f ? d[u] : fallback;
+      const Eigen::Vector3d p = z * (a + u * b) + t;
+      if (p.z() <= 0.0) {
+        out[u] = cv::Vec2f(0.0f, 0.0f);
+        continue;
+      }
+      out[u] = cv::Vec2f(static_cast<float>(camera.fx * p.x() / p.z() + camera.cx - u),
+                         static_cast<float>(camera.fy * p.y() / p.z() + camera.cy - v));
+    }
+  }
+  return field;
 }
 
 Eigen::Vector2d egoFlowAt(const CollisionInput& in, const CollisionResult& r, int u, int v) {
@@ -462,6 +514,10 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     e = *f;
     return true;
   };
+  const double border = config.border_margin_px;
+  auto insideView = [&](double x, double y) {
+    return x >= border && y >= border && x <= size.width - border && y <= size.height - border;
+  };
   Eigen::Vector2d ego_e;
   for (int v = stride / 2; v < size.height; v += stride) {
     const cv::Vec2f* f = in.flow.ptr<cv::Vec2f>(v);
@@ -473,6 +529,7 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
       const double fx = f[u][0], fy = f[u][1];
       if (!std::isfinite(fx) || !std::isfinite(fy)) continue;
       if (!predict(u, v, ego_e)) continue;  // a point that ends up behind the camera
+      if (!insideView(u + fx, v + fy) || !insideView(u + ego_e.x(), v + ego_e.y())) continue;
       if (hm != nullptr && hm[u] != 0) {
         hand_s.u.push_back(u);
         hand_s.v.push_back(v);
@@ -560,6 +617,39 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   r.motion_threshold_px =
       std::max(config.min_relative_motion_px, config.min_relative_motion_sigma * sigma);
 
+  // The aperture problem (CollisionConfig::aperture_min_ratio): each vector's structure
+  // tensor over its patch of the previous image, scaled so that its strong direction weighs 1
+  // (wxx, wxy, wyy), for the motions' aperture test; clusters and the other tests use rx, ry.
+  const bool aperture = config.aperture_min_ratio > 0.0 && !in.image0.empty() && isImage(in.image0);
+  std::vector<double> wxx(static_cast<size_t>(n), 1.0), wxy(static_cast<size_t>(n), 0.0),
+      wyy(static_cast<size_t>(n), 1.0);
+  if (aperture) {
+    const cv::Mat g0 = toGrey(in.image0);
+    const int w = config.aperture_window_radius_px;
+    for (int i = 0; i < n; ++i) {
+      const int u = static_cast<int>(s.u[i]), v = static_cast<int>(s.v[i]);
+      double sxx = 0, sxy = 0, syy = 0;
+      for (int y = std::max(1, v - w); y <= std::min(size.height - 2, v + w); ++y) {
+        const unsigned char* up = g0.ptr<unsigned char>(y - 1);
+        const unsigned char* row = g0.ptr<unsigned char>(y);
+        const unsigned char* down = g0.ptr<unsigned char>(y + 1);
+        for (int x = std::max(1, u - w); x <= std::min(size.width - 2, u + w); ++x) {
+          const double gx = 0.5 * (row[x + 1] - row[x - 1]), gy = 0.5 * (down[x] - up[x]);
+          sxx += gx * gx;
+          sxy += gx * gy;
+          syy += gy * gy;
+        }
+      }
+      // Largest eigenvalue of [[sxx, sxy], [sxy, syy]] in closed form.
+      const double strong =
+          0.5 * (sxx + syy) + std::sqrt(0.25 * (sxx - syy) * (sxx - syy) + sxy * sxy);
+      if (!(strong > 0.0)) continue;  // flat: counts as isotropic (the texture test drops most)
+      wxx[static_cast<size_t>(i)] = sxx / strong;
+      wxy[static_cast<size_t>(i)] = sxy / strong;
+      wyy[static_cast<size_t>(i)] = syy / strong;
+    }
+  }
+
   // X-means on (position / position_unit, relative flow / sigma) (§5.1.3).
   Eigen::MatrixXd features(4, n);
   for (int i = 0; i < n; ++i) {
@@ -580,6 +670,7 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     c.centroid_px += Eigen::Vector2d(s.u[i], s.v[i]);
     c.mean_flow_px += Eigen::Vector2d(s.fx[i], s.fy[i]);
     c.relative_flow_px += Eigen::Vector2d(rx[i], ry[i]);
+    c.gradient_tensor += (Eigen::Matrix2d() << wxx[i], wxy[i], wxy[i], wyy[i]).finished();
     c.mean_ego_flow_px += std::hypot(s.ex[i], s.ey[i]);
   }
   for (FlowCluster& c : r.clusters) {
@@ -588,6 +679,7 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     c.centroid_px /= c.n;
     c.mean_flow_px /= c.n;
     c.relative_flow_px /= c.n;
+    c.gradient_tensor /= c.n;
     c.mean_ego_flow_px /= c.n;
   }
   r.dominant_cluster = static_cast<int>(
@@ -640,6 +732,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     m.a += c.a;
     m.centroid_px += c.n * c.centroid_px;
     m.relative_flow_px += c.n * c.relative_flow_px;
+    m.gradient_tensor += c.n * c.gradient_tensor;
+    m.mean_ego_flow_px += c.n * c.mean_ego_flow_px;
   }
   // n_i of the a_i / n_i test: the whole image (§5.1.3), or the enlarged region about the
   // window (CollisionConfig::fraction_region_factor).
@@ -657,6 +751,25 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
     m.window_fraction = static_cast<double>(m.a) / std::max(1, m.n_region);
     m.centroid_px /= m.n;
     m.relative_flow_px /= m.n;
+    m.gradient_tensor /= m.n;
+    m.mean_ego_flow_px /= m.n;
+    // CollisionConfig::aperture_min_ratio: the part of the motion along the directions its
+    // vectors' gradients measure, against the threshold its clusters passed.
+    m.aperture_flow_px = m.relative_flow_px;
+    if (aperture) {
+      const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(m.gradient_tensor);
+      m.aperture_flow_px.setZero();
+      for (int k = 0; k < 2; ++k) {
+        const double keep = std::min(1.0, std::max(0.0, eig.eigenvalues()(k)) /
+                                              config.aperture_min_ratio);
+        const Eigen::Vector2d e = eig.eigenvectors().col(k);
+        m.aperture_flow_px += keep * m.relative_flow_px.dot(e) * e;
+      }
+      m.aperture_limited =
+          m.aperture_flow_px.norm() < std::max(r.motion_threshold_px,
+                                               config.min_relative_motion_ego_fraction *
+                                                   m.mean_ego_flow_px);
+    }
   }
 
   // Hand-coupled motions (header comment): mark this check's window vectors that move with the
@@ -787,14 +900,19 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
           const double de = depthAt(x + ego_x, y + ego_y), df = depthAt(x + s.fx[i], y + s.fy[i]);
           if (!std::isfinite(de) || !std::isfinite(df)) continue;
           const double ae = std::min(std::abs(de - z), cap), af = std::min(std::abs(df - z), cap);
+          ++m.depth_checked;
           if (af < ae - margin) ++m.depth_flow_better;
           else if (ae < af - margin) ++m.depth_ego_better;
         }
       }
     }
-    for (FlowMotion& m : r.motions)
+    for (FlowMotion& m : r.motions) {
       m.depth_vetoed = m.depth_ego_better >= config.depth_veto_min_pixels &&
                        m.depth_ego_better >= config.depth_veto_ratio * m.depth_flow_better;
+      m.depth_unconfirmed = config.depth_confirm_min_pixels > 0 &&
+                            m.depth_checked >= config.depth_confirm_min_checked &&
+                            m.depth_flow_better < config.depth_confirm_min_pixels;
+    }
   }
 
   // Largest first (ties by first cluster), then the cluster -> motion indices.
@@ -809,7 +927,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   for (int g = 0; g < num_groups; ++g) {
     FlowMotion& m = r.motions[static_cast<size_t>(g)];
     m.collision = passesWindowTests(m) &&
-                  !(m.photometric_support < config.min_photometric_support) && !m.depth_vetoed;
+                  !(m.photometric_support < config.min_photometric_support) && !m.depth_vetoed &&
+                  !m.depth_unconfirmed && !m.aperture_limited;
     if (!m.collision) continue;
     if (r.colliding_motion < 0) {
       r.colliding_motion = g;
@@ -898,6 +1017,9 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
        << " vectors in the window";
     if (std::isfinite(c.photometric_support))
       os << ", photometric support " << c.photometric_support;
+    if (c.depth_flow_better + c.depth_ego_better > 0)
+      os << ", depth follows the flow at " << c.depth_flow_better << " px, the ego-motion at "
+         << c.depth_ego_better;
     if (r.colliding_jaw >= 0) os << ", nearest jaw " << r.colliding_jaw;
     os << "; ";
   } else if (!r.motions.empty()) {
@@ -907,12 +1029,16 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
       if (m.a > best->a) best = &m;
     os << "no motion fired (" << r.motions.size() << " distinct; most in the window: " << best->a
        << "/" << best->n_region << "/" << best->n << " vectors, " << best->relative_flow_px.norm() << " px"
-       << (best->hand_coupled ? ", hand-coupled" : "");
+       << (best->hand_coupled ? ", hand-coupled" : "")
+       << (best->aperture_limited ? ", along edges (the aperture problem)" : "");
     if (std::isfinite(best->photometric_support))
       os << ", photometric support " << best->photometric_support;
     if (best->depth_vetoed)
       os << ", depth does not move with it (" << best->depth_ego_better << " px against "
          << best->depth_flow_better << ")";
+    else if (best->depth_unconfirmed)
+      os << ", depth does not confirm it (" << best->depth_flow_better << " of "
+         << best->depth_checked << " px follow it)";
     os << "); ";
   }
   os << "collision: " << toString(r.source) << ft_note;

@@ -154,6 +154,31 @@ struct CollisionConfig {
   /// 80 x 60 = 4800 vectors at 640x480: a 5 cm object at 60 cm (48 px) holds ~36 of them, and
   /// X-means on 4800 points takes a few ms (bench/collision_bench.cpp).
   int grid_stride_px = 8;
+  /// A vector whose measured flow, or kinematic ego-motion prediction (EgoMotionModel::
+  /// kKinematic; the fitted models are not known yet when the vectors are sampled), ends
+  /// outside the image or within this distance of its border [px] is not used: its point left
+  /// the view (a head turn carries the rows at the image's edge 20-25 px out of it in one
+  /// frame) and the flow there matched it with whatever is left. Two of the false detections
+  /// left in nudge eval collision's head turns (seeds 9 and 14) were such vectors, a "motion"
+  /// of 13 px at the bottom edge. 2: the first grid row and column (at stride / 2 = 4) stay in.
+  int border_margin_px = 2;
+  /// The aperture problem: along an edge the flow is not measured, only guessed (a rendered
+  /// edge's stair-steps crawl along it when the image moves by a fraction of a pixel). Each
+  /// vector's structure tensor over the (2 r + 1)^2 patch of the previous image (r =
+  /// aperture_window_radius_px), scaled so that its strong direction weighs 1, is averaged
+  /// over a motion's vectors; the motion's mean relative flow keeps its component along each
+  /// eigendirection of that mean by min(1, eigenvalue / aperture_min_ratio). A motion seen
+  /// only on edges along it (eigenvalue ~0 there) keeps nothing; a ball's outline, with edges
+  /// all round, or a textured face keeps all. What is kept must pass the threshold the
+  /// motion's clusters passed (FlowMotion::aperture_limited). Weighting each vector instead
+  /// (before clustering, or its mean) lost 2-mm pushes of a ball and a can. Measured (seeds
+  /// 1-25, on top of the border and depth-confirmation tests and the flow's ego-motion start):
+  /// false positives YCB 0.08 -> 0.02, procedural 0.00 -> 0.00, every detection figure and the
+  /// light pushes caught unchanged. The false detections of nudge eval collision's head turns on YCB
+  /// objects included a table's far edge and a pitcher's rim "moving" 2-3 px along themselves.
+  /// Needs image0; 0 = off.
+  double aperture_min_ratio = 0.25;
+  int aperture_window_radius_px = 3;
   /// The hand/arm ignore mask is dilated by this radius [px]: the flow of the hand bleeds over
   /// its outline by about half a DIS patch (8 px) or Farneback window, and the tracked outline
   /// is off by a few pixels. 6 covers both without hiding an object the fingertips touch.
@@ -276,6 +301,19 @@ struct CollisionConfig {
   double depth_veto_margin_m = 0.004;
   int depth_veto_min_pixels = 10;
   double depth_veto_ratio = 2.0;
+  /// The other half of the geometric test (with depth_veto on): a motion whose patches had at
+  /// least depth_confirm_min_checked pixels of valid depth in both frames fires only when at
+  /// least depth_confirm_min_pixels of them fit the flow better (by depth_veto_margin_m). A
+  /// pushed object moves its outline, and a 2-mm move shifts a depth edge by 2-3 px at 0.4-0.7 m;
+  /// the false detections left by the tests above, during head turns, were flow on still
+  /// surfaces (highlights and shading sliding over a glossy pitcher, flow slid along an
+  /// outline) whose depth supports no motion: 0-2 such pixels. Patches without valid depth
+  /// (a dark or shiny object a real sensor does not see) are not held to it. 0 = off.
+  /// Measured in nudge eval collision (seeds 1-25, added alone): false positives YCB 0.14 ->
+  /// 0.08, procedural 0.06 -> 0.06 (two approaches fired on a later frame instead), every
+  /// detection figure unchanged.
+  int depth_confirm_min_pixels = 3;
+  int depth_confirm_min_checked = 25;
   /// Patch radius r of the photometric confirmation [px]: 2 = 5 x 5 px, so the patches of the
   /// grid vectors (stride 8) do not overlap.
   int photometric_patch_radius_px = 2;
@@ -435,6 +473,9 @@ struct FlowCluster {
   Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();
   /// Mean length of the kinematic ego-motion prediction over its vectors [px] (0 otherwise).
   double mean_ego_flow_px = 0;
+  /// Mean over its vectors of their patches' structure tensors, each scaled so that its larger
+  /// eigenvalue is 1 (CollisionConfig::aperture_min_ratio; the identity without image0).
+  Eigen::Matrix2d gradient_tensor = Eigen::Matrix2d::Zero();
   /// |relative_flow_px| >= CollisionResult::motion_threshold_px and >=
   /// CollisionConfig::min_relative_motion_ego_fraction * mean_ego_flow_px
   bool distinct = false;
@@ -456,6 +497,16 @@ struct FlowMotion {
   double window_fraction = 0;  ///< a_i / n_region
   Eigen::Vector2d centroid_px = Eigen::Vector2d::Zero();       ///< mean image position
   Eigen::Vector2d relative_flow_px = Eigen::Vector2d::Zero();  ///< mean flow against ego-motion
+  /// CollisionConfig::aperture_min_ratio: the mean scaled structure tensor of its vectors
+  /// (FlowCluster::gradient_tensor), relative_flow_px with each of the tensor's eigendirections
+  /// kept by min(1, eigenvalue / aperture_min_ratio) [px], and the mean length of the
+  /// kinematic ego-motion over its vectors [px].
+  Eigen::Matrix2d gradient_tensor = Eigen::Matrix2d::Zero();
+  Eigen::Vector2d aperture_flow_px = Eigen::Vector2d::Zero();
+  double mean_ego_flow_px = 0;
+  /// aperture_flow_px is below the threshold its clusters passed with relative_flow_px: the
+  /// motion lies along the edges it was seen on. Never a collision.
+  bool aperture_limited = false;
   /// Fraction of its window vectors near places that moved with the hand in the previous checks.
   double coupled_share = 0;
   /// The hand moves now and coupled_share >= coupled_fraction: it lies where things already
@@ -470,9 +521,13 @@ struct FlowMotion {
   /// better, and whether that vetoed the motion.
   int depth_flow_better = 0;
   int depth_ego_better = 0;
+  int depth_checked = 0;  ///< patch pixels with a valid depth in both frames
   bool depth_vetoed = false;
+  /// CollisionConfig::depth_confirm_min_pixels: enough valid depth, too few pixels following
+  /// the flow. Never a collision.
+  bool depth_unconfirmed = false;
   /// a_i / n_i > min_window_fraction, a_i >= min_cluster_vectors, not hand_coupled, not
-  /// depth_vetoed and, when measured, photometric_support >= min_photometric_support.
+  /// depth_vetoed nor depth_unconfirmed and, when measured, photometric_support >= min_photometric_support.
   bool collision = false;
 };
 
@@ -553,6 +608,16 @@ CollisionResult detectCollision(const CollisionInput& input, const CollisionConf
 std::optional<Eigen::Vector2d> predictedEgoFlow(const CameraModel& camera,
                                                 const Eigen::Isometry3d& X_C1C0, double u,
                                                 double v, double depth_m);
+
+/// predictedEgoFlow() at every pixel of `depth_m` (CV_32FC1, the previous frame's): the image
+/// motion of a still scene under the camera motion X_C1C0, CV_32FC2 of the depth's size. Pixels
+/// without a valid depth take `fallback_depth_m` (the median valid depth if that is NaN, 1 m
+/// without any), points that end up behind the camera 0. For OpticalFlow::compute's initial
+/// flow (robot::CollisionMonitorConfig::flow_from_ego_motion). Throws nudge::Error for a depth
+/// of another type or size than the camera's.
+cv::Mat predictedEgoFlowField(const CameraModel& camera, const Eigen::Isometry3d& X_C1C0,
+                              const cv::Mat& depth_m,
+                              double fallback_depth_m = std::numeric_limits<double>::quiet_NaN());
 
 /// The ego-motion flow detectCollision() subtracted at pixel (u, v) of `input` given its
 /// `result` (the quadratic field, or the kinematic prediction plus its correction; the

@@ -98,7 +98,8 @@ OpticalFlow::~OpticalFlow() = default;
 OpticalFlow::OpticalFlow(OpticalFlow&&) noexcept = default;
 OpticalFlow& OpticalFlow::operator=(OpticalFlow&&) noexcept = default;
 
-FlowResult OpticalFlow::compute(const cv::Mat& prev, const cv::Mat& next) {
+FlowResult OpticalFlow::compute(const cv::Mat& prev, const cv::Mat& next,
+                                const cv::Mat& initial_flow) {
   NUDGE_CHECK(!prev.empty(), "optical flow: the previous frame is empty");
   NUDGE_CHECK(!next.empty(), "optical flow: the next frame is empty");
   NUDGE_CHECK(prev.type() == CV_8UC1 || prev.type() == CV_8UC3,
@@ -108,6 +109,11 @@ FlowResult OpticalFlow::compute(const cv::Mat& prev, const cv::Mat& next) {
               typeName(prev.type()), " and ", typeName(next.type()), ")");
   NUDGE_CHECK(prev.size() == next.size(), "optical flow: the frames differ in size (", prev.cols,
               "x", prev.rows, " and ", next.cols, "x", next.rows, ")");
+  NUDGE_CHECK(initial_flow.empty() ||
+                  (initial_flow.type() == CV_32FC2 && initial_flow.size() == prev.size()),
+              "optical flow: the initial flow is ", typeName(initial_flow.type()), " of ",
+              initial_flow.cols, "x", initial_flow.rows, ", expected CV_32FC2 of the frames' ",
+              prev.cols, "x", prev.rows);
   const cv::Size input = prev.size();
   const int f = config_.downscale;
   const cv::Size small(static_cast<int>(std::lround(static_cast<double>(input.width) / f)),
@@ -134,11 +140,22 @@ FlowResult OpticalFlow::compute(const cv::Mat& prev, const cv::Mat& next) {
     p1 = &m.small_next;
   }
 
-  // The flow itself. A fresh output each call: DIS would take a same-sized input flow as its
-  // initialisation.
+  // The flow itself. A fresh output each call unless a guess is given: DIS takes a same-sized
+  // CV_32FC2 output as its candidates (OpenCV 4.6 DISOpticalFlow::calc).
   FlowResult result;
   result.computed_size = small;
   cv::Mat flow;
+  if (!initial_flow.empty() && config_.method == FlowMethod::kDis) {
+    if (f > 1) {
+      cv::resize(initial_flow, flow, small, 0, 0, cv::INTER_AREA);
+      cv::multiply(flow,
+                   cv::Scalar(static_cast<double>(small.width) / input.width,
+                              static_cast<double>(small.height) / input.height),
+                   flow);
+    } else {
+      flow = initial_flow.clone();
+    }
+  }
   if (config_.method == FlowMethod::kFarneback) {
     cv::calcOpticalFlowFarneback(
         *p0, *p1, flow, config_.farneback_pyr_scale, config_.farneback_levels,

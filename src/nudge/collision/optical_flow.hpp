@@ -129,7 +129,15 @@ class OpticalFlow {
   /// Flow from `prev` to `next`: both CV_8UC3 (BGR) or CV_8UC1 (grey), of the same size, at
   /// least 16x16 px (the smallest pyramid either method runs on at downscale 1). Throws
   /// nudge::Error naming the fault for an empty image, different sizes or types, or another type.
-  FlowResult compute(const cv::Mat& prev, const cv::Mat& next);
+  /// `initial_flow`, if not empty, is a guess of the flow (CV_32FC2 of the frames' size, in
+  /// their pixels; e.g. predictedEgoFlowField(), the head's motion): DIS tries it at every patch
+  /// of every pyramid level besides its own candidates and starts where the patch fits best
+  /// (OpenCV's "temporal candidates"). Farneback does not use it: OPTFLOW_USE_INITIAL_FLOW only
+  /// starts its coarsest level there, which on a texture repeating every 16 px lost a 19-px
+  /// guess to the 3-px alias (optical_flow_test), and the thesis's method stays as it was.
+  /// Throws nudge::Error for a guess of another size or type.
+  FlowResult compute(const cv::Mat& prev, const cv::Mat& next,
+                     const cv::Mat& initial_flow = cv::Mat());
 
   const FlowConfig& config() const { return config_; }  ///< the options in use
 

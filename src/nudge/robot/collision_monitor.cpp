@@ -170,9 +170,15 @@ MonitorResult CollisionMonitor::update(const RgbdFrame& frame, const Propriocept
                                 !s.prev_depth.empty() && s.prev_depth.size() == frame.color.size();
   const Eigen::Isometry3d X_C1C0 = X_CW * s.prev_X_WC;
   std::future<std::pair<col::FlowResult, double>> flow_job;
-  auto runFlow = [&s, prev = s.prev_color, next = frame.color]() {
+  const bool ego_guess = kinematic_inputs && c.flow_from_ego_motion &&
+                         s.prev_depth.cols == frame.camera.width &&
+                         s.prev_depth.rows == frame.camera.height;
+  auto runFlow = [&s, prev = s.prev_color, next = frame.color, ego_guess,
+                  depth = s.prev_depth, camera = frame.camera, X_C1C0]() {
     const auto t0 = Clock::now();
-    col::FlowResult f = s.flow.compute(prev, next);
+    const cv::Mat guess =
+        ego_guess ? col::predictedEgoFlowField(camera, X_C1C0, depth) : cv::Mat();
+    col::FlowResult f = s.flow.compute(prev, next, guess);
     return std::make_pair(std::move(f), msSince(t0));
   };
   std::optional<std::pair<col::FlowResult, double>> flow_now;

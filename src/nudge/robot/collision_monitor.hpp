@@ -114,6 +114,14 @@ struct CollisionMonitorConfig {
   /// over an approach, so a short memory suffices, and marks older than a stop of the hand
   /// are gone before it moves again.
   int coupled_memory_checks = 8;
+  /// Start the optical flow from the head's motion (collision::predictedEgoFlowField of the
+  /// previous depth and the frames' camera poses; OpticalFlow::compute's initial flow) when
+  /// both frames carry their poses: DIS then tries, at every patch, where a still surface would
+  /// have gone. In a head turn of 15-25 px per frame DIS from scratch misjudged whole regions by
+  /// 10-15 % (2-3 px on 14), enough to pass the detector's tests. Measured alone (nudge eval
+  /// collision, seeds 1-25): false positives unchanged (0.00 procedural, 0.08 YCB), over two
+  /// frames YCB 0.02 -> 0.00; every detection figure unchanged.
+  bool flow_from_ego_motion = true;
 
   /// Empty string if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
