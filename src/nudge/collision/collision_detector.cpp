@@ -55,6 +55,18 @@ double median(std::vector<double>& values) {
   return *mid;
 }
 
+/// Median of the valid (finite, > 0) depths on the grid of `stride` px starting at stride / 2;
+/// NaN when none is valid. The stand-in depth of pixels without one.
+double medianValidDepth(const cv::Mat& depth_m, int stride) {
+  std::vector<double> depths;
+  for (int v = stride / 2; v < depth_m.rows; v += stride) {
+    const float* d = depth_m.ptr<float>(v);
+    for (int u = stride / 2; u < depth_m.cols; u += stride)
+      if (std::isfinite(d[u]) && d[u] > 0.0f) depths.push_back(d[u]);
+  }
+  return depths.empty() ? std::numeric_limits<double>::quiet_NaN() : median(depths);
+}
+
 /// Which of the 8 quadratic-field parameters a fit estimates (the others stay 0).
 std::vector<int> modelColumns(int num_params) {
   switch (num_params) {
@@ -321,13 +333,8 @@ cv::Mat predictedEgoFlowField(const CameraModel& camera, const Eigen::Isometry3d
               " must be CV_32FC1 of the camera's ", camera.width, "x", camera.height);
   double fallback = fallback_depth_m;
   if (!(std::isfinite(fallback) && fallback > 0.0)) {
-    std::vector<double> depths;
-    for (int v = 4; v < depth_m.rows; v += 8) {
-      const float* d = depth_m.ptr<float>(v);
-      for (int u = 4; u < depth_m.cols; u += 8)
-        if (std::isfinite(d[u]) && d[u] > 0.0f) depths.push_back(d[u]);
-    }
-    fallback = depths.empty() ? 1.0 : median(depths);
+    fallback = medianValidDepth(depth_m, 8);
+    if (!std::isfinite(fallback)) fallback = 1.0;
   }
   // p1 = z R K^-1 (u, v, 1) + t: along a row the ray is a + u b, so a pixel costs a few
   // multiply-adds and one division.
@@ -440,17 +447,11 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   const int stride = config.grid_stride_px;
   double fallback_depth = std::numeric_limits<double>::quiet_NaN();
   if (kinematic) {
-    std::vector<double> depths;
-    for (int v = stride / 2; v < size.height; v += stride) {
-      const float* d = in.depth_m.ptr<float>(v);
-      for (int u = stride / 2; u < size.width; u += stride)
-        if (std::isfinite(d[u]) && d[u] > 0.0f) depths.push_back(d[u]);
-    }
-    if (depths.empty()) {
+    fallback_depth = medianValidDepth(in.depth_m, stride);
+    if (!std::isfinite(fallback_depth)) {
       kinematic = false;
       ego_note = ", no valid depth: quadratic ego-motion";
     } else {
-      fallback_depth = median(depths);
       r.ego_fallback_depth_m = fallback_depth;
     }
   }
@@ -620,11 +621,13 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
   // The aperture problem (CollisionConfig::aperture_min_ratio): each vector's structure
   // tensor over its patch of the previous image, scaled so that its strong direction weighs 1
   // (wxx, wxy, wyy), for the motions' aperture test; clusters and the other tests use rx, ry.
-  const bool aperture = config.aperture_min_ratio > 0.0 && !in.image0.empty() && isImage(in.image0);
+  // The previous image in grey, for this and the photometric test (checked above).
+  const cv::Mat grey0 = have_images ? toGrey(in.image0) : cv::Mat();
+  const bool aperture = config.aperture_min_ratio > 0.0 && have_images;
   std::vector<double> wxx(static_cast<size_t>(n), 1.0), wxy(static_cast<size_t>(n), 0.0),
       wyy(static_cast<size_t>(n), 1.0);
   if (aperture) {
-    const cv::Mat g0 = toGrey(in.image0);
+    const cv::Mat& g0 = grey0;
     const int w = config.aperture_window_radius_px;
     for (int i = 0; i < n; ++i) {
       const int u = static_cast<int>(s.u[i]), v = static_cast<int>(s.v[i]);
@@ -836,7 +839,8 @@ CollisionResult detectCollision(const CollisionInput& in, const CollisionConfig&
       any = any || candidate[static_cast<size_t>(g)];
     }
     if (any) {
-      const cv::Mat g0 = toGrey(in.image0), g1 = toGrey(in.image1);
+      const cv::Mat& g0 = grey0;
+      const cv::Mat g1 = toGrey(in.image1);
       const int pr = config.photometric_patch_radius_px;
       std::vector<double> e_ego(static_cast<size_t>(num_groups), 0.0);
       std::vector<double> e_flow(static_cast<size_t>(num_groups), 0.0);
