@@ -152,6 +152,56 @@ TEST(ColoredIcp, InverseMotionAndThreadCountGiveTheSame) {
   EXPECT_LT(rotationErrorDeg(c.X_target_source, s.X_true), 2.0);
 }
 
+/// Each nearest-neighbour search after the first starts bounded by the point's previous
+/// neighbour. That must find the same neighbours as a search from scratch: K iterations in one
+/// call give the pose of K one-iteration calls chained (each searches unbounded), plain and with
+/// the refinement's distance limit and trimming.
+TEST(ColoredIcp, WarmStartedSearchFindsTheSameNeighbours) {
+  const PushScene s = makePushScene(7, 3000, 8000);
+  const ColoredIcpTarget target(s.target);
+  ColoredIcpConfig limited;
+  limited.max_correspondence_distance_m = 0.02;
+  limited.trim_fraction = 0.8;
+  for (ColoredIcpConfig config : {ColoredIcpConfig{}, limited}) {
+    config.rotation_eps_rad = 0.0;  // no early stop: every call runs all its iterations
+    config.translation_eps_m = 0.0;
+    config.max_iterations = 12;
+    const Eigen::Isometry3d start = makePose({0.01, -0.01, 0.0});
+    const ColoredIcpResult whole = target.align(s.source, start, config);
+    ASSERT_EQ(whole.iterations, 12) << whole.message;
+    ColoredIcpConfig single = config;
+    single.max_iterations = 1;
+    Eigen::Isometry3d X = start;
+    for (int k = 0; k < 12; ++k) X = target.align(s.source, X, single).X_target_source;
+    EXPECT_TRUE(whole.X_target_source.isApprox(X, 1e-12))
+        << "limit " << config.max_correspondence_distance_m << ":\n"
+        << whole.X_target_source.matrix() << "\nvs\n"
+        << X.matrix();
+  }
+}
+
+/// Approximate neighbours (nn_eps, the relocalizer's coarse iterations) still pull a start
+/// several cm off into the basin; exact iterations from there give the exact result.
+TEST(ColoredIcp, ApproximateNeighboursStillConverge) {
+  const PushScene s = makePushScene(1, 5000, 10000);
+  const ColoredIcpTarget target(s.target);
+  ColoredIcpConfig coarse;
+  coarse.nn_eps = 0.5;
+  coarse.max_iterations = 8;
+  const ColoredIcpResult a = target.align(s.source, Eigen::Isometry3d::Identity(), coarse);
+  const ColoredIcpResult exact = target.align(s.source, Eigen::Isometry3d::Identity());
+  const ColoredIcpResult fine = target.align(s.source, a.X_target_source);
+  EXPECT_LT((a.X_target_source.translation() - s.X_true.translation()).norm(), 0.01);
+  EXPECT_LT((fine.X_target_source.translation() - s.X_true.translation()).norm(), 0.005);
+  EXPECT_LT(rotationErrorDeg(fine.X_target_source, s.X_true), 2.0);
+  EXPECT_LT((fine.X_target_source.translation() - exact.X_target_source.translation()).norm(),
+            0.0005);
+  EXPECT_LT(rotationErrorDeg(fine.X_target_source, exact.X_target_source), 0.2);
+  ColoredIcpConfig bad;
+  bad.nn_eps = -1.0;
+  EXPECT_NE(bad.validate().find("nn_eps"), std::string::npos);
+}
+
 /// A cylinder with four vertical stripes of different colours (red, white, green, blue, each a
 /// quarter of the circumference, like a can's label), rotated 30 deg about its own axis: the shape
 /// is identical at every angle, so only colour tells the rotation.

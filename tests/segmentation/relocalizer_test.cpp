@@ -128,6 +128,30 @@ TEST(Relocalizer, SyntheticBoxFoundByGlobalSearch) {
       relocalize(hyp, new_cloud, target, changed, Eigen::Vector3d(1, 0, 0), three_threads, rng3);
   EXPECT_TRUE(r1.X_new_old.isApprox(r3.X_new_old, 0.0));
   EXPECT_EQ(r1.num_inliers, r3.num_inliers);
+  // A caller's KD-tree of the scene (the localizer's, built once for many searches) gives the
+  // same result as the one built inside; one of another cloud is refused.
+  const KdTree3f scene_tree(new_cloud.cloud.points_W);
+  Rng rng_tree(5);
+  const RelocalizationResult r_tree = relocalize(hyp, new_cloud, target, changed,
+                                                 Eigen::Vector3d(1, 0, 0), one_thread, rng_tree,
+                                                 &scene_tree);
+  EXPECT_TRUE(r1.X_new_old.isApprox(r_tree.X_new_old, 0.0));
+  EXPECT_EQ(r1.num_inliers, r_tree.num_inliers);
+  const KdTree3f other_tree(hyp.points_W);
+  EXPECT_THROW(relocalize(hyp, new_cloud, target, changed, Eigen::Vector3d(1, 0, 0), one_thread,
+                          rng_tree, &other_tree),
+               Error);
+  // Approximate nearest neighbours in the coarse iterations (the localizer's setting) find the
+  // same motion.
+  RelocalizerConfig approximate;
+  approximate.search_coarse_nn_eps = 0.5;
+  Rng rng_approximate(5);
+  const RelocalizationResult r_approximate = relocalize(
+      hyp, new_cloud, target, changed, Eigen::Vector3d(1, 0, 0), approximate, rng_approximate);
+  ASSERT_TRUE(r_approximate.found) << r_approximate.message;
+  poseError(r_approximate.X_new_old, r.X_new_old, centroidOf(hyp), &rot, &trans);
+  EXPECT_LT(trans, 0.001);
+  EXPECT_LT(rot, 0.5);
   // ICP from the old pose alone does not get there.
   const ColoredIcpResult from_old = target.align(hyp, Eigen::Isometry3d::Identity());
   poseError(from_old.X_target_source, truth, centroidOf(hyp), &rot, &trans);
@@ -141,6 +165,9 @@ TEST(Relocalizer, InvalidInputsThrow) {
   c = RelocalizerConfig{};
   c.window_scales.clear();
   EXPECT_NE(c.validate().find("window_scales"), std::string::npos);
+  c = RelocalizerConfig{};
+  c.search_coarse_nn_eps = -0.5;
+  EXPECT_NE(c.validate().find("search_coarse_nn_eps"), std::string::npos);
   Rng rng(1);
   const RgbdFrame f = boxFrame(Eigen::Isometry3d::Identity(), rng);
   const OrganizedCloud oc = makeOrganizedCloud(f);

@@ -53,6 +53,22 @@ using Tree =
     nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<float, FeatureAdaptor>,
                                         FeatureAdaptor, kDim, Index>;
 
+/// nanoflann result set for the single nearest neighbour closer than a bound: the search skips
+/// every branch that cannot hold a point closer than sq_dist. Unbounded (infinity) by default.
+struct NearestBelow {
+  Index index = 0;
+  float sq_dist = std::numeric_limits<float>::infinity();
+  float worstDist() const { return sq_dist; }
+  bool addPoint(float sq, Index i) {
+    if (sq < sq_dist) {
+      sq_dist = sq;
+      index = i;
+    }
+    return true;  // go on searching
+  }
+  bool full() const { return true; }
+};
+
 /// Leaf size 10: nanoflann's default, a good query/build trade-off in 3-7 dimensions.
 constexpr int kLeafSize = 10;
 
@@ -80,6 +96,7 @@ std::string ColoredIcpConfig::validate() const {
     bad("max_correspondence_distance_m", max_correspondence_distance_m,
         "finite and >= 0 (0 = no limit)");
   }
+  if (!finiteNonNeg(nn_eps)) bad("nn_eps", nn_eps, "finite and >= 0 (0 = exact)");
   if (num_threads < 0) bad("num_threads", num_threads, ">= 0 (0 = all hardware threads)");
   return os.str();
 }
@@ -183,24 +200,39 @@ ColoredIcpResult ColoredIcpTarget::align(const PointCloud& source, const Eigen::
   const double max_sq = config.max_correspondence_distance_m * config.max_correspondence_distance_m;
 
   // Nearest neighbours of the source at pose X in the joint space (per-item outputs: the result
-  // does not depend on the thread count).
+  // does not depend on the thread count). From the second call on, each search starts bounded
+  // by the distance to the point's previous neighbour (NearestBelow): the pose moves little
+  // between iterations, so the bound is tight and prunes most of the tree. The neighbour found
+  // is the same; only ties at exactly equal distance may resolve to the previous one. With
+  // max_correspondence_distance_m the search looks no farther either (a point with no neighbour
+  // that close is not paired anyway and keeps a distance above the limit).
+  bool have_previous = false;
+  // nanoflann's first argument (checks) is ignored by its KD-tree; eps prunes branches that
+  // cannot hold a point (1 + eps) times closer in squared distance.
+  const nanoflann::SearchParams search_params(32, static_cast<float>(config.nn_eps));
+  const float bound_sq =
+      max_sq > 0.0 ? std::nextafter(static_cast<float>(max_sq), std::numeric_limits<float>::max())
+                   : std::numeric_limits<float>::infinity();
   auto findNeighbours = [&](const Eigen::Isometry3d& X) {
     const Eigen::Matrix3f R = X.linear().cast<float>();
     const Eigen::Vector3f t = X.translation().cast<float>();
     detail::parallelFor(n, config.num_threads, 256, [&](int begin, int end, int) {
       for (int i = begin; i < end; ++i) {
+        const auto k = static_cast<std::size_t>(i);
         Feature q;
-        q << R * source.points_W[static_cast<std::size_t>(i)] + t,
-            src_color[static_cast<std::size_t>(i)];
-        Index index = 0;
-        float sq = std::numeric_limits<float>::infinity();
-        nanoflann::KNNResultSet<float, Index> set(1);
-        set.init(&index, &sq);
-        impl_->tree->findNeighbors(set, q.data(), nanoflann::SearchParams());
-        nn_index[static_cast<std::size_t>(i)] = index;
-        nn_sq_dist[static_cast<std::size_t>(i)] = sq;
+        q << R * source.points_W[k] + t, src_color[k];
+        NearestBelow set;
+        set.sq_dist = bound_sq;
+        if (have_previous) {
+          set.index = nn_index[k];
+          set.sq_dist = std::min(set.sq_dist, (q - impl_->features[set.index]).squaredNorm());
+        }
+        impl_->tree->findNeighbors(set, q.data(), search_params);
+        nn_index[k] = set.index;
+        nn_sq_dist[k] = set.sq_dist;
       }
     });
+    have_previous = true;
   };
   // Trimming: the trim_fraction closest pairs within max_correspondence_distance_m, ordered by
   // (distance, index) so that ties are deterministic. Returns the mean joint distance [m].

@@ -64,6 +64,12 @@ struct ColoredIcpConfig {
   /// that a start several cm off still pulls in; the relocalization's refinement (§3.3.3, "points
   /// left out that still have a large distance") sets it.
   double max_correspondence_distance_m = 0.0;
+  /// Approximate nearest neighbours: each one found lies at most sqrt(1 + nn_eps) times as far
+  /// (joint distance) as the true nearest one (nanoflann's eps, which bounds squared distances).
+  /// 0 = exact, the default. Far from convergence, where a start is still several cm off, an
+  /// approximate neighbour pulls much as the exact one does; the localizer's coarse iterations
+  /// use 0.5, which makes them about 2.5x cheaper (RelocalizerConfig::search_coarse_nn_eps).
+  double nn_eps = 0.0;
   /// Threads for the nearest-neighbour step; 0 = all hardware threads. 1 by default: the global
   /// search parallelizes over its starts instead. The result does not depend on it.
   int num_threads = 1;

@@ -66,6 +66,39 @@ void parallelFor(int n, int num_threads, int min_items_per_thread, Fn&& fn) {
   parallelChunks(n, threads, threads, std::forward<Fn>(fn));
 }
 
+/// Calls fn(i) for every i in [0, n) on min(threads, n) threads including the caller, each
+/// thread taking the next item not yet taken: for a few items of very unequal cost, where fixed
+/// chunks would leave a thread idle. Which thread runs an item depends on timing, so fn must
+/// write per-item outputs only. The first exception is rethrown after all threads joined.
+template <typename Fn>
+void parallelForDynamic(int n, int num_threads, Fn&& fn) {
+  if (n <= 0) return;
+  const int threads = std::min(resolveThreads(num_threads), n);
+  if (threads == 1) {
+    for (int i = 0; i < n; ++i) fn(i);
+    return;
+  }
+  std::atomic<int> next{0};
+  std::atomic<bool> failed{false};
+  std::vector<std::exception_ptr> errors(threads);
+  auto worker = [&](int t) {
+    try {
+      for (int i = next++; i < n && !failed; i = next++) fn(i);
+    } catch (...) {
+      errors[t] = std::current_exception();
+      failed = true;
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  worker(0);
+  for (auto& th : pool) th.join();
+  for (auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
 /// Rounds of parallel work on one team of threads started once (the caller included), for loops
 /// whose rounds are too short to start threads for each: every round, each thread t of
 /// `num_threads` calls work(t, num_threads); once all are done, one thread calls next(), which

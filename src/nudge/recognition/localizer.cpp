@@ -8,6 +8,7 @@
 
 #include "nudge/core/check.hpp"
 #include "nudge/geometry/normals.hpp"
+#include "nudge/geometry/parallel.hpp"
 #include "nudge/hypotheses/height_filter.hpp"
 #include "nudge/segmentation/verification.hpp"
 
@@ -206,7 +207,6 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
     normal_config.num_threads = config.search.num_threads;
     view_points.normals_W = estimateKnnNormals(view_points, normal_config).normals_W;
   }
-  bool first = true;
   std::vector<Eigen::Isometry3d> states = restingStates(model, view, config);
   const std::size_t num_resting = states.size();
   if (config.try_tipped_states)
@@ -220,45 +220,65 @@ ViewMatch localizeView(const ObjectModel& model, int view, const LocalizationSce
   tipped_search.search_keep = std::max(
       1, config.search.search_keep * tipped_search.max_windows / config.search.max_windows);
   tipped_search.num_finalists = 1;
-  for (std::size_t si = 0; si < states.size(); ++si) {
-    const Eigen::Isometry3d& X_state = states[si];
-    // Place the view in front of the new camera as it lay in front of its own (a translation
-    // only, so that "vertical" stays vertical for the starts about world z).
-    const PointCloud turned = v.points_W.transformed(X_state);
-    const Eigen::Vector3d c = centroid(turned);
-    const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
-    Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
-    X_pre.translation() = c_new - c;
-    PointCloud placed = turned.transformed(X_pre);
-    if (static_cast<int>(placed.size()) > config.max_view_points) {
-      const int n = static_cast<int>(placed.size());
-      const int step = (n + config.max_view_points - 1) / config.max_view_points;
-      std::vector<int> keep;
-      for (int i = 0; i < n; i += step) keep.push_back(i);
-      placed = placed.subset(keep);
-    }
-    // The relocalization of §3.3.3 without a prior: everything "changed", no push direction.
-    // One generator per view (seed and view index), so a view's result does not depend on
-    // others.
-    Rng rng(config.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(view) + 1);
-    const RelocalizationResult r =
-        relocalize(placed, scene.cloud(), scene.target(), all_changed, Eigen::Vector3d::Zero(),
-                   si < num_resting ? config.search : tipped_search, rng);
-    if (first) out.message = r.message;
-    first = false;
-    if (!r.found) continue;
-    const Eigen::Isometry3d X_W_V = r.X_new_old * X_pre * X_state;
-    double visible = 0.0;
-    const double error = matchError(view_points.transformed(X_W_V), scene, config, &visible);
-    if (out.aligned && error >= out.error_m) continue;
+  // The states are searched in parallel, each on one thread, taken by whichever thread is free
+  // (the upright search has 4x the starts of a tipped one), and compared in their fixed order.
+  const bool parallel_states = states.size() > 1;
+  LocalizerConfig state_config = config;
+  if (parallel_states) {
+    state_config.search.num_threads = 1;
+    tipped_search.num_threads = 1;
+  }
+  struct StateMatch {
+    RelocalizationResult r;
+    Eigen::Isometry3d X_W_V = Eigen::Isometry3d::Identity();
+    double error = 0.0, visible = 0.0;
+  };
+  std::vector<StateMatch> matches(states.size());
+  detail::parallelForDynamic(
+      static_cast<int>(states.size()), parallel_states ? config.search.num_threads : 1,
+      [&](int si) {
+        const Eigen::Isometry3d& X_state = states[static_cast<std::size_t>(si)];
+        // Place the view in front of the new camera as it lay in front of its own (a
+        // translation only, so that "vertical" stays vertical for the starts about world z).
+        const PointCloud turned = v.points_W.transformed(X_state);
+        const Eigen::Vector3d c = centroid(turned);
+        const Eigen::Vector3d c_new = scene.cloud().X_WC * (v.X_WC.inverse() * c);
+        Eigen::Isometry3d X_pre = Eigen::Isometry3d::Identity();
+        X_pre.translation() = c_new - c;
+        PointCloud placed = turned.transformed(X_pre);
+        if (static_cast<int>(placed.size()) > config.max_view_points) {
+          const int n = static_cast<int>(placed.size());
+          const int step = (n + config.max_view_points - 1) / config.max_view_points;
+          std::vector<int> keep;
+          for (int i = 0; i < n; i += step) keep.push_back(i);
+          placed = placed.subset(keep);
+        }
+        // The relocalization of §3.3.3 without a prior: everything "changed", no push
+        // direction. One generator per view (seed and view index), so a view's result does not
+        // depend on others.
+        Rng rng(config.seed * 0x9E3779B97F4A7C15ULL + static_cast<std::uint64_t>(view) + 1);
+        StateMatch& m = matches[static_cast<std::size_t>(si)];
+        m.r = relocalize(placed, scene.cloud(), scene.target(), all_changed,
+                         Eigen::Vector3d::Zero(),
+                         static_cast<std::size_t>(si) < num_resting ? state_config.search
+                                                                     : tipped_search,
+                         rng, &scene.tree());
+        if (!m.r.found) return;
+        m.X_W_V = m.r.X_new_old * X_pre * X_state;
+        m.error = matchError(view_points.transformed(m.X_W_V), scene, state_config, &m.visible);
+      });
+  for (std::size_t si = 0; si < matches.size(); ++si) {
+    const StateMatch& m = matches[si];
+    if (si == 0) out.message = m.r.message;
+    if (!m.r.found || (out.aligned && m.error >= out.error_m)) continue;
     out.aligned = true;
-    out.message = r.message;
-    out.icp_cartesian_error_m = r.mean_cartesian_error_m;
-    out.icp_color_error = r.mean_color_error;
-    out.icp_inliers = r.num_inliers;
-    out.X_W_V = X_W_V;
-    out.error_m = error;
-    out.visible_fraction = visible;
+    out.message = m.r.message;
+    out.icp_cartesian_error_m = m.r.mean_cartesian_error_m;
+    out.icp_color_error = m.r.mean_color_error;
+    out.icp_inliers = m.r.num_inliers;
+    out.X_W_V = m.X_W_V;
+    out.error_m = m.error;
+    out.visible_fraction = m.visible;
   }
   return out;
 }

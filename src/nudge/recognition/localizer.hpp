@@ -67,14 +67,21 @@ struct LocalizerConfig {
   }();
   /// The global search per view (relocalize()). Changed from the relocalizer's defaults:
   /// no rotation prior (a learned object may lie in any orientation; the prior favours the
-  /// orientation it was learned in), no push offsets, and 400 instead of 600 points per start:
+  /// orientation it was learned in), no old pose and no push offsets (the view's place in the
+  /// learning scene means nothing in the new one), and 400 instead of 600 points per start:
   /// the ~65 starts' ICP is 3/4 of the cost of a view (localizer_bench: 860 -> 600 ms per view on
-  /// one loaded core, the pose unchanged), and the localizer refines the best starts anyway.
+  /// one loaded core, the pose unchanged), and the localizer refines the best starts anyway;
+  /// approximate neighbours in the coarse iterations (search_coarse_nn_eps 0.5). Without the old
+  /// pose and with the approximation, the eval's frames give F1 0.847 / 0.860 / 0.867 with 1 / 2 /
+  /// 3 views instead of 0.854 / 0.860 / 0.873 (one banana of 190 scenes had been found from its
+  /// old place in the image only), at 416 instead of 577 ms per view (localizer_bench).
   RelocalizerConfig search = [] {
     RelocalizerConfig c;
     c.rotation_prior_m_per_rad = 0.0;
     c.search_max_points = 400;
     c.push_offsets_m.clear();
+    c.check_old_pose = false;
+    c.search_coarse_nn_eps = 0.5;
     return c;
   }();
   /// Truncation of a point's joint distance in the match error [m]: the relocalizer's

@@ -424,7 +424,8 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     if (!have) {
       if (t.num_confirmed <= 0) ++searches;
       const RelocalizationResult r =
-          relocalize(source, scene, target, changed, push_direction_W, reloc_config, rng);
+          relocalize(source, scene, target, changed, push_direction_W, reloc_config, rng,
+                     &scene_tree);
       if (!r.found) {
         reloc_ms += msSince(r0);
         w.u.status = HypothesisUpdate::Status::kNotFound;

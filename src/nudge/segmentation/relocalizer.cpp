@@ -4,6 +4,7 @@
 #include <cmath>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <sstream>
 
 #include "nudge/core/check.hpp"
@@ -112,6 +113,8 @@ std::string RelocalizerConfig::validate() const {
     e << "refine_trim_fraction = " << refine_trim_fraction << " must be in (0, 1]";
   else if (refine_rounds < 0)
     e << "refine_rounds = " << refine_rounds << " must be >= 0";
+  else if (!(search_coarse_nn_eps >= 0.0 && std::isfinite(search_coarse_nn_eps)))
+    e << "search_coarse_nn_eps = " << search_coarse_nn_eps << " must be finite and >= 0";
   else if (num_finalists < 1)
     e << "num_finalists = " << num_finalists << " must be >= 1";
   else if (min_inliers < 3)
@@ -124,13 +127,17 @@ std::string RelocalizerConfig::validate() const {
 RelocalizationResult relocalize(const PointCloud& hypothesis_old, const OrganizedCloud& scene_new,
                                 const ColoredIcpTarget& target_new, const cv::Mat& changed_mask,
                                 const Eigen::Vector3d& push_direction_W,
-                                const RelocalizerConfig& config, Rng& rng) {
+                                const RelocalizerConfig& config, Rng& rng,
+                                const KdTree3f* scene_tree_new) {
   const std::string err = config.validate();
   NUDGE_CHECK(err.empty(), "RelocalizerConfig: ", err);
   NUDGE_CHECK(!hypothesis_old.empty(), "relocalize: empty hypothesis");
   NUDGE_CHECK(target_new.size() == scene_new.cloud.size(), "relocalize: target_new has ",
               target_new.size(), " points but scene_new.cloud ", scene_new.cloud.size(),
               " (build it from scene_new.cloud)");
+  NUDGE_CHECK(!scene_tree_new || scene_tree_new->size() == scene_new.cloud.size(),
+              "relocalize: scene_tree_new has ", scene_tree_new ? scene_tree_new->size() : 0,
+              " points but scene_new.cloud ", scene_new.cloud.size());
   const CameraModel& cam = scene_new.camera;
   NUDGE_CHECK(changed_mask.type() == CV_8UC1 && changed_mask.cols == cam.width &&
                   changed_mask.rows == cam.height,
@@ -145,11 +152,13 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   centroid /= n;
 
   // 1. ICP from the old pose (§3.3.3 "first the old object position is checked").
-  const ColoredIcpResult at_old =
-      target_new.align(hypothesis_old, Eigen::Isometry3d::Identity(), config.icp);
-  out.starts_tried = 1;
+  ColoredIcpResult at_old;
+  if (config.check_old_pose) {
+    at_old = target_new.align(hypothesis_old, Eigen::Isometry3d::Identity(), config.icp);
+    out.starts_tried = 1;
+  }
   const double old_motion = (at_old.X_target_source * centroid - centroid).norm();
-  if (at_old.num_inliers >= config.min_inliers &&
+  if (config.check_old_pose && at_old.num_inliers >= config.min_inliers &&
       at_old.mean_cartesian_error_m <= config.static_max_cartesian_error_m &&
       at_old.mean_color_error <= config.static_max_color_error &&
       old_motion <= config.static_max_motion_m) {
@@ -315,6 +324,8 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   std::vector<ColoredIcpResult> results(starts.size());
   ColoredIcpConfig coarse_icp = search_icp;
   coarse_icp.max_iterations = std::min(config.search_coarse_iterations, search_icp.max_iterations);
+  if (coarse_icp.max_iterations < search_icp.max_iterations)
+    coarse_icp.nn_eps = config.search_coarse_nn_eps;
   detail::parallelFor(static_cast<int>(starts.size()), config.num_threads, 1,
                       [&](int begin, int end, int) {
                         for (int s = begin; s < end; ++s)
@@ -345,14 +356,15 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   out.starts_tried += static_cast<int>(starts.size());
   // The old-pose start, scored on the same subset so that the errors compare (index -1).
   const ColoredIcpResult old_on_subset =
-      target_new.align(search_cloud, at_old.X_target_source, search_icp);
+      config.check_old_pose ? target_new.align(search_cloud, at_old.X_target_source, search_icp)
+                            : ColoredIcpResult{};
   struct Ranked {
     double error;
     int start;
     Eigen::Isometry3d X;
   };
   std::vector<Ranked> ranked;
-  if (old_on_subset.num_inliers >= 3)
+  if (config.check_old_pose && old_on_subset.num_inliers >= 3)
     ranked.push_back({old_on_subset.mean_joint_error_m, -1, old_on_subset.X_target_source});
   const int min_pairs = std::min(config.min_inliers, static_cast<int>(search_cloud.size()));
   for (int s = 0; s < static_cast<int>(results.size()); ++s)
@@ -378,17 +390,24 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   // 3. Refinement of each finalist: drop points still far from a matching scene point, re-run
   // (trimmed) ICP on the rest. Finalists are compared on all hypothesis points by the mean joint
   // distance truncated at refine_max_distance_m, which is fair across different kept subsets.
-  const KdTree3f scene_tree(scene_new.cloud.points_W);
+  std::optional<KdTree3f> own_tree;
+  if (!scene_tree_new) own_tree.emplace(scene_new.cloud.points_W);
+  const KdTree3f& scene_tree = scene_tree_new ? *scene_tree_new : *own_tree;
   VerificationConfig match_config;
   match_config.color_distance_m = config.icp.color_distance_m;
   match_config.brightness_distance_m = config.icp.brightness_distance_m;
   ColoredIcpConfig refine_icp = config.icp;
   refine_icp.max_correspondence_distance_m = config.refine_max_distance_m;
   refine_icp.trim_fraction = config.refine_trim_fraction;
+  // The finalists are refined in parallel, each on one thread (matchToScene's threads then
+  // serve only a single finalist), and compared afterwards in their fixed order.
+  const int finalist_threads = std::min(detail::resolveThreads(config.num_threads),
+                                        static_cast<int>(finalists.size()));
+  const int match_threads = finalist_threads > 1 ? 1 : config.num_threads;
   auto truncatedCost = [&](const Eigen::Isometry3d& X, std::vector<int>* keep) {
     const std::vector<PointMatch> m =
         matchToScene(hypothesis_old.transformed(X), scene_new.cloud, scene_tree,
-                     config.refine_max_distance_m, match_config, config.num_threads);
+                     config.refine_max_distance_m, match_config, match_threads);
     double cost = 0.0;
     if (keep) keep->clear();
     for (int i = 0; i < n; ++i) {
@@ -397,35 +416,48 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
     }
     return cost / n;
   };
+  struct Refined {
+    Eigen::Isometry3d X;
+    ColoredIcpResult icp;
+    std::size_t kept = 0;
+    double cost = 0.0;
+  };
+  std::vector<Refined> refined(finalists.size());
+  detail::parallelFor(
+      static_cast<int>(finalists.size()), finalist_threads, 1, [&](int begin, int end, int) {
+        for (int k = begin; k < end; ++k) {
+          Refined& f = refined[static_cast<std::size_t>(k)];
+          f.X = finalists[static_cast<std::size_t>(k)].X;
+          std::vector<int> keep;
+          for (int round = 0; round < config.refine_rounds; ++round) {
+            truncatedCost(f.X, &keep);
+            if (static_cast<int>(keep.size()) < config.min_inliers) break;
+            const ColoredIcpResult r =
+                target_new.align(hypothesis_old.subset(keep), f.X, refine_icp);
+            if (r.num_inliers < config.min_inliers) break;
+            f.icp = r;
+            f.kept = keep.size();
+            f.X = r.X_target_source;
+          }
+          // A weak prior against large turns: a nearly symmetric box matches almost as well
+          // turned by 180 deg, and one push rarely turns an object that far.
+          f.cost = truncatedCost(f.X, nullptr) +
+                   config.rotation_prior_m_per_rad * Eigen::AngleAxisd(f.X.linear()).angle();
+        }
+      });
   double best_cost = std::numeric_limits<double>::infinity();
   Eigen::Isometry3d X = finalists.front().X;
   ColoredIcpResult final_icp;
   std::size_t kept_size = 0;
   int best_start = finalists.front().start;
-  for (const Ranked& f : finalists) {
-    Eigen::Isometry3d X_f = f.X;
-    ColoredIcpResult icp_f;
-    std::size_t kept_f = 0;
-    std::vector<int> keep;
-    for (int round = 0; round < config.refine_rounds; ++round) {
-      truncatedCost(X_f, &keep);
-      if (static_cast<int>(keep.size()) < config.min_inliers) break;
-      const ColoredIcpResult r = target_new.align(hypothesis_old.subset(keep), X_f, refine_icp);
-      if (r.num_inliers < config.min_inliers) break;
-      icp_f = r;
-      kept_f = keep.size();
-      X_f = r.X_target_source;
-    }
-    // A weak prior against large turns: a nearly symmetric box matches almost as well turned by
-    // 180 deg, and one push rarely turns an object that far.
-    const double cost = truncatedCost(X_f, nullptr) +
-                        config.rotation_prior_m_per_rad * Eigen::AngleAxisd(X_f.linear()).angle();
-    if (icp_f.num_inliers >= config.min_inliers && cost < best_cost) {
-      best_cost = cost;
-      X = X_f;
-      final_icp = icp_f;
-      kept_size = kept_f;
-      best_start = f.start;
+  for (std::size_t k = 0; k < finalists.size(); ++k) {
+    const Refined& f = refined[k];
+    if (f.icp.num_inliers >= config.min_inliers && f.cost < best_cost) {
+      best_cost = f.cost;
+      X = f.X;
+      final_icp = f.icp;
+      kept_size = f.kept;
+      best_start = finalists[k].start;
     }
   }
 

@@ -27,6 +27,7 @@
 
 #include "nudge/core/rng.hpp"
 #include "nudge/geometry/colored_icp.hpp"
+#include "nudge/geometry/kdtree.hpp"
 #include "nudge/geometry/point_cloud.hpp"
 
 namespace nudge {
@@ -45,11 +46,23 @@ struct RelocalizerConfig {
   int search_coarse_iterations = 8;
   /// Starts that continue after the coarse iterations.
   int search_keep = 16;
+  /// The coarse iterations may search approximate nearest neighbours (ColoredIcpConfig::nn_eps):
+  /// they only rank the starts, and from several cm off a neighbour up to sqrt(1 + eps) times as
+  /// far as the nearest pulls much the same way; the fine iterations and the refinement search
+  /// exactly. 0 = exact throughout, the default here; the localizer uses 0.5, which makes the
+  /// coarse iterations ~2.5x cheaper (LocalizerConfig::search).
+  double search_coarse_nn_eps = 0.0;
   /// Hypothesis points used by each global-search start (a random subset drawn from the Rng
   /// before the parallel loop): 600 points rank the starts as well as 3 000 at 1/5 of the cost;
   /// the refinement uses all points.
   int search_max_points = 600;
 
+  /// Run ICP from the old pose first (§3.3.3, "first the old object position is checked"): it
+  /// ends the search when the object did not move, and competes with the starts otherwise. The
+  /// localizer (recognition/localizer.hpp) turns it off: a learned view has no old pose in a new
+  /// scene, and the ICP over all its points from that arbitrary place, in every resting and
+  /// tipped state, took 28 % of a view's localization (localizer_bench: 577 -> 416 ms).
+  bool check_old_pose = true;
   /// The old-pose ICP counts as "object still there" when its mean cartesian error is below this
   /// [m] (~2x the 1.3-2 mm depth noise at 0.6-0.8 m) ...
   double static_max_cartesian_error_m = 0.004;
@@ -138,10 +151,13 @@ struct RelocalizationResult {
 /// `target_new` must be built from `scene_new.cloud`; `changed_mask` is the change detector's
 /// full-resolution CV_8UC1 mask (non-zero = changed); `push_direction_W` biases the search (its
 /// horizontal part is used; zero = no bias). `rng` draws the search subset. Throws nudge::Error
-/// for an invalid config, mismatched sizes or an empty hypothesis.
+/// for an invalid config, mismatched sizes or an empty hypothesis. `scene_tree_new`, if given, is
+/// a cartesian KD-tree over scene_new.cloud.points_W (the refinement's matches; built here
+/// otherwise) for callers that relocalize many times in one scene.
 RelocalizationResult relocalize(const PointCloud& hypothesis_old, const OrganizedCloud& scene_new,
                                 const ColoredIcpTarget& target_new, const cv::Mat& changed_mask,
                                 const Eigen::Vector3d& push_direction_W,
-                                const RelocalizerConfig& config, Rng& rng);
+                                const RelocalizerConfig& config, Rng& rng,
+                                const KdTree3f* scene_tree_new = nullptr);
 
 }  // namespace nudge
