@@ -20,6 +20,28 @@ inline int resolveThreads(int requested) {
   return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
 }
 
+/// Runs body(t) for t in [0, threads) on `threads` threads, the caller being thread 0, and
+/// rethrows the first exception (by thread index) after all joined. threads >= 2.
+template <typename Body>
+void runOnThreads(int threads, Body&& body) {
+  std::vector<std::exception_ptr> errors(threads);
+  auto worker = [&](int t) {
+    try {
+      body(t);
+    } catch (...) {
+      errors[t] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  pool.reserve(threads - 1);
+  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
+  worker(0);
+  for (auto& th : pool) th.join();
+  for (auto& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+}
+
 /// Calls fn(begin, end, chunk) on `num_chunks` contiguous chunks of [0, n), chunk c covering
 /// [c*n/num_chunks, (c+1)*n/num_chunks). Runs on min(threads, chunks) threads including the
 /// caller; chunk boundaries depend only on n and num_chunks, never on timing. The first exception
@@ -36,23 +58,10 @@ void parallelChunks(int n, int num_chunks, int num_threads, Fn&& fn) {
     for (int c = 0; c < num_chunks; ++c) fn(chunk_begin(c), chunk_begin(c + 1), c);
     return;
   }
-  std::vector<std::exception_ptr> errors(threads);
-  auto worker = [&](int t) {
-    try {
-      // Static round-robin assignment of chunks to threads: deterministic and cheap.
-      for (int c = t; c < num_chunks; c += threads) fn(chunk_begin(c), chunk_begin(c + 1), c);
-    } catch (...) {
-      errors[t] = std::current_exception();
-    }
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(threads - 1);
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
-  worker(0);
-  for (auto& th : pool) th.join();
-  for (auto& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  runOnThreads(threads, [&](int t) {
+    // Static round-robin assignment of chunks to threads: deterministic and cheap.
+    for (int c = t; c < num_chunks; c += threads) fn(chunk_begin(c), chunk_begin(c + 1), c);
+  });
 }
 
 /// parallelChunks with one chunk per thread and a minimum amount of work per thread:
@@ -80,23 +89,14 @@ void parallelForDynamic(int n, int num_threads, Fn&& fn) {
   }
   std::atomic<int> next{0};
   std::atomic<bool> failed{false};
-  std::vector<std::exception_ptr> errors(threads);
-  auto worker = [&](int t) {
+  runOnThreads(threads, [&](int) {
     try {
       for (int i = next++; i < n && !failed; i = next++) fn(i);
     } catch (...) {
-      errors[t] = std::current_exception();
-      failed = true;
+      failed = true;  // the other threads take no further items
+      throw;
     }
-  };
-  std::vector<std::thread> pool;
-  pool.reserve(threads - 1);
-  for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
-  worker(0);
-  for (auto& th : pool) th.join();
-  for (auto& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  });
 }
 
 /// Rounds of parallel work on one team of threads started once (the caller included), for loops
