@@ -10,6 +10,8 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <string>
+#include <tuple>
+#include <vector>
 #include <unistd.h>
 
 #include "nudge/core/check.hpp"
@@ -78,6 +80,51 @@ TEST_F(LoadersTest, PngClaimingAHugeSizeIsRejectedBeforeDecoding) {
   const std::string e = errorOf([&] { readColorPng(f); });
   EXPECT_NE(e.find(f.string()), std::string::npos) << e;
   EXPECT_NE(e.find("30000x30000"), std::string::npos) << e;
+}
+
+TEST_F(LoadersTest, PngWithinTheSideLimitButTooManyBytesIsRejectedBeforeDecoding) {
+  // 16000 x 16000 at 16-bit RGBA: each side is accepted, the 1.9 GiB it decodes to is not (the
+  // fuzzer's out-of-memory case). The same size at 8-bit grey (244 MiB) passes the header check.
+  auto header = [](char bit_depth, char colour_type) {
+    std::string png("\x89PNG\r\n\x1a\n", 8);
+    png += std::string("\0\0\0\x0dIHDR", 8);
+    png += std::string("\0\0\x3e\x80\0\0\x3e\x80", 8);
+    png += std::string{bit_depth, colour_type, '\0', '\0', '\0'};
+    png += std::string("\0\0\0\0", 4);
+    return png;
+  };
+  const fs::path big = write("rgba16.png", header(16, 6));
+  const std::string e = errorOf([&] { readColorPng(big); });
+  EXPECT_NE(e.find(big.string()), std::string::npos) << e;
+  EXPECT_NE(e.find("16000x16000 would decode to 1953 MiB"), std::string::npos) << e;
+  const fs::path grey = write("grey8.png", header(8, 0));
+  const std::string g = errorOf([&] { readU16Png(grey); });
+  EXPECT_EQ(g.find("would decode"), std::string::npos) << g;
+  EXPECT_NE(g.find(grey.string()), std::string::npos) << g;
+}
+
+TEST_F(LoadersTest, PngChunksAreCheckedBeforeDecoding) {
+  // A valid 4 x 3 PNG, then three broken copies: an animation chunk after IHDR (the fuzzer's
+  // out-of-memory case inside libpng), a chunk running past the end, and no IEND.
+  std::vector<uchar> ok;
+  ASSERT_TRUE(cv::imencode(".png", cv::Mat(3, 4, CV_8UC3, cv::Scalar(1, 2, 3)), ok));
+  const std::string good(ok.begin(), ok.end());
+  ASSERT_EQ(readColorPng(write("good.png", good)).cols, 4);
+  const std::size_t after_ihdr = 8 + 12 + 13;
+  std::string fctl = std::string("\0\0\0\x1a", 4) + "fcTL" + std::string(26 + 4, '\0');
+  const std::string animated = good.substr(0, after_ihdr) + fctl + good.substr(after_ihdr);
+  std::string overrun = good;
+  overrun[after_ihdr] = '\x7f';  // the chunk after IHDR claims 2 GB
+  const std::string no_iend = good.substr(0, good.size() - 12);
+  for (const auto& [name, bytes, message] :
+       {std::tuple{"animated.png", animated, "animated PNG (fcTL chunk) not supported"},
+        std::tuple{"overrun.png", overrun, "truncated PNG (IDAT chunk of 2130706459 bytes at byte 33"},
+        std::tuple{"no_iend.png", no_iend, "truncated PNG (no IEND chunk)"}}) {
+    SCOPED_TRACE(name);
+    const fs::path f = write(name, bytes);
+    const std::string e = errorOf([&] { readColorPng(f); });
+    EXPECT_NE(e.find(f.string() + ": " + message), std::string::npos) << e;
+  }
 }
 
 TEST_F(LoadersTest, NonPngImageUnderAPngNameIsRejected) {
