@@ -130,8 +130,13 @@ void expectBoxGrasp(const GraspPlan& plan, const Eigen::Vector3d& c, double yaw,
   EXPECT_NEAR(
       (best.X_WG.translation() - best.X_WG_pregrasp.translation()).dot(best.X_WG.linear().col(2)),
       GraspPlannerConfig{}.pregrasp_distance_m, 1e-9);
-  for (std::size_t i = 1; i < plan.candidates.size(); ++i)
-    EXPECT_LE(plan.candidates[i].score, plan.candidates[i - 1].score);
+  // Best first, those on an edge after the others (min_pad_inset_m).
+  const double min_inset = GraspPlannerConfig{}.min_pad_inset_m;
+  for (std::size_t i = 1; i < plan.candidates.size(); ++i) {
+    const GraspCandidate &a = plan.candidates[i - 1], &b = plan.candidates[i];
+    if ((a.pad_inset_m < min_inset) == (b.pad_inset_m < min_inset)) EXPECT_LE(b.score, a.score);
+    EXPECT_FALSE(a.pad_inset_m < min_inset && b.pad_inset_m >= min_inset);
+  }
 }
 
 // 1. A 6 x 4 x 12 cm box standing on the table, turned 25 deg about z.
@@ -293,6 +298,73 @@ TEST(GraspPlanner, AnObjectNearlyAsWideAsTheHandIsGraspedWithTheJawsFullyOpen) {
   const GraspPlan none = planGrasps(in, {}, roomy);
   EXPECT_EQ(none.status, GraspPlanStatus::kNoCandidate) << none.message;
   EXPECT_GT(none.num_too_wide, 0);
+}
+
+// 4d. The pad's inset, in closed form for a top-down grasp of a standing box whose closing axis
+// is along a face normal: the least of the pad centre's distances to the top, to the bottom and,
+// along x_G, to the box's side. Grasps with less than min_pad_inset_m come after every other; a
+// box lower than the pads (a lying gelatin box, 2.8 cm) has only such top-down grasps and still
+// gets them.
+TEST(GraspPlanner, GraspsOnAnEdgeComeAfterTheOthers) {
+  const Eigen::Vector3d size(0.06, 0.05, 0.085);  // a standing potted meat can, as a box
+  const Eigen::Vector3d c(0.55, 0.0, kTableZ + 0.0425);
+  GraspInput in;
+  addBox(in.object_W, c, 0.0, size, 0.003);
+  addTable(in.scene_W, 0.55, 0.0, 0.25);
+  in.support_W = table();
+  GraspPlannerConfig all;
+  all.max_candidates = 100000;
+  all.duplicate_distance_m = 0.0;
+  const auto topDownAlongFaces = [](const GraspCandidate& g) {
+    const Eigen::Vector3d x = g.X_WG.linear().col(0);
+    return g.tilt_deg == 0.0 && (std::abs(x.x()) > 0.999 || std::abs(x.y()) > 0.999);
+  };
+  // In closed form, for such a grasp of a box centred at `centre`.
+  const auto inset = [](const GraspCandidate& g, const Eigen::Vector3d& centre,
+                        const Eigen::Vector3d& box) {
+    const Eigen::Vector3d x = g.X_WG.linear().col(0), p = g.X_WG.translation() - centre;
+    const double half_x = std::abs(x.x()) > 0.999 ? 0.5 * box.x() : 0.5 * box.y();
+    return std::min({0.5 * box.z() - p.z(), p.z() + 0.5 * box.z(), half_x - std::abs(p.dot(x))});
+  };
+  GraspPlannerConfig by_score = all;
+  by_score.min_pad_inset_m = 0.0;
+  const GraspPlan scored = planGrasps(in, {}, by_score), tiered = planGrasps(in, {}, all);
+  ASSERT_EQ(tiered.status, GraspPlanStatus::kPlanned) << tiered.message;
+  ASSERT_EQ(tiered.candidates.size(), scored.candidates.size());
+  int checked = 0, on_edge = 0;
+  bool seen_edge = false, reordered = false;
+  for (std::size_t i = 0; i < tiered.candidates.size(); ++i) {
+    const GraspCandidate& g = tiered.candidates[i];
+    if (topDownAlongFaces(g)) {
+      ++checked;
+      EXPECT_NEAR(g.pad_inset_m, inset(g, c, size), 0.002) << g.X_WG.translation().transpose();
+    }
+    const bool is_edge = g.pad_inset_m < all.min_pad_inset_m;
+    on_edge += is_edge;
+    EXPECT_FALSE(seen_edge && !is_edge) << "a grasp inside the outline after one on an edge: " << i;
+    seen_edge |= is_edge;
+    reordered |= (scored.candidates[i].pad_inset_m < all.min_pad_inset_m) != is_edge;
+  }
+  EXPECT_GT(checked, 10);
+  EXPECT_GT(on_edge, 0);
+  EXPECT_TRUE(reordered);  // by score alone, some grasp on an edge beats one inside
+  EXPECT_GE(tiered.best().pad_inset_m, all.min_pad_inset_m);
+
+  const Eigen::Vector3d flat_size(0.089, 0.073, 0.028), flat_c(0.55, 0.0, kTableZ + 0.014);
+  GraspInput low;
+  addBox(low.object_W, flat_c, 0.0, flat_size, 0.003);
+  addTable(low.scene_W, 0.55, 0.0, 0.25);
+  low.support_W = table();
+  const GraspPlan flat = planGrasps(low, {}, all);
+  ASSERT_EQ(flat.status, GraspPlanStatus::kPlanned) << flat.message;
+  int flat_checked = 0;
+  for (const GraspCandidate& g : flat.candidates) {
+    if (g.tilt_deg == 0.0) EXPECT_LT(g.pad_inset_m, all.min_pad_inset_m);
+    if (!topDownAlongFaces(g)) continue;
+    ++flat_checked;
+    EXPECT_NEAR(g.pad_inset_m, inset(g, flat_c, flat_size), 0.002);
+  }
+  EXPECT_GT(flat_checked, 0);
 }
 
 // 4c. A standing square prism (5 x 5 x 12 cm) closed across its diagonal: each pad meets a
@@ -531,6 +603,9 @@ TEST(GraspPlanner, BadInputIsReported) {
   EXPECT_NE(config.validate().find("min_clearance_m"), std::string::npos);
   config.min_clearance_m = config.object_margin_m;
   EXPECT_NE(config.validate().find("min_clearance_m"), std::string::npos);
+  config = GraspPlannerConfig{};
+  config.min_pad_inset_m = -0.01;
+  EXPECT_NE(config.validate().find("min_pad_inset_m"), std::string::npos);
 }
 
 }  // namespace

@@ -392,6 +392,8 @@ std::string GraspPlannerConfig::validate() const {
         "must be finite and at most clearance_m");
   check(min_clearance_m > object_margin_m + kMarginSlack_m, "min_clearance_m", min_clearance_m,
         "must exceed object_margin_m (the pads would touch the contacts at the open width)");
+  check(fin(min_pad_inset_m) && min_pad_inset_m >= 0, "min_pad_inset_m", min_pad_inset_m,
+        "must be finite and >= 0");
   check(min_slab_points >= 2, "min_slab_points", min_slab_points, "must be >= 2");
   check(fin(min_patch_share_in_cone) && min_patch_share_in_cone >= 0 && min_patch_share_in_cone <= 1,
         "min_patch_share_in_cone", min_patch_share_in_cone, "must be in [0, 1]");
@@ -831,8 +833,25 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
           ++hit_scene;
           continue;
         }
-        // 7. Score.
+        // 7. Score. The pad's inset: the pad centre's distance to the object's extreme points
+        // along z within the pads' width and along x within their height (slab grid cells:
+        // u = x, v = z, w = y). Both regions hold the slab's points.
+        constexpr float kBig = std::numeric_limits<float>::max();
+        float zlo = kBig, zhi = -kBig, xlo = kBig, xhi = -kBig;
+        slab_grid.query(x0 - hx, x0 + hx, lo_L.z() - step, hi_L.z() + step, -1e9f, 1e9f,
+                        [&](const Eigen::Vector3f& p, int) {
+                          zlo = std::min(zlo, p.y());
+                          zhi = std::max(zhi, p.y());
+                          return true;
+                        });
+        slab_grid.query(lo_L.x() - step, hi_L.x() + step, z0 - hz, z0 + hz, -1e9f, 1e9f,
+                        [&](const Eigen::Vector3f& p, int) {
+                          xlo = std::min(xlo, p.x());
+                          xhi = std::max(xhi, p.x());
+                          return true;
+                        });
         GraspCandidate c;
+        c.pad_inset_m = std::min({z0 - zlo, zhi - z0, x0 - xlo, xhi - x0});
         c.X_WG = X_WG;
         c.X_WG_pregrasp = X_WG * Eigen::Translation3d(0.0, 0.0, -sweep);
         c.width_m = width;
@@ -857,11 +876,15 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   plan.num_accepted = static_cast<int>(accepted.size());
 
   // ---- 8. Best first, near-duplicates skipped; grasps with less than clearance_m of room
-  // (min_clearance_m) only after every grasp with the full room.
+  // (min_clearance_m) only after every grasp with the full room, and among each, grasps with less
+  // than min_pad_inset_m of pad inside the object's outline after the others.
   const double roomy_width = gripper.max_width_m - 2.0 * config.clearance_m;
   std::stable_sort(accepted.begin(), accepted.end(), [&](const Accepted& a, const Accepted& b) {
     const bool tight_a = a.c.contact_width_m > roomy_width, tight_b = b.c.contact_width_m > roomy_width;
     if (tight_a != tight_b) return tight_b;
+    const bool edge_a = a.c.pad_inset_m < config.min_pad_inset_m,
+               edge_b = b.c.pad_inset_m < config.min_pad_inset_m;
+    if (edge_a != edge_b) return edge_b;
     return a.c.score > b.c.score;
   });
   const double cos_dup = std::cos(config.duplicate_angle_deg * kDegToRad);

@@ -49,7 +49,8 @@
 //    and, for a top grasp, at mid-height; clearance = min(1, distance of the swept gripper to the
 //    nearest scene point / clearance_scale_m); plus w_t cos(tilt), a small preference for top-down
 //    approaches among otherwise equal grasps (weight_top_down).
-// 8. Best first (those with less than clearance_m of room after all others); near-duplicates of a better kept candidate (centre within
+// 8. Best first (those with less than clearance_m of room after all others, then those with less
+//    than min_pad_inset_m of pad inside the object's outline after the others); near-duplicates of a better kept candidate (centre within
 //    duplicate_distance_m, approach and closing axis within duplicate_angle_deg) are skipped;
 //    at most max_candidates are kept.
 //
@@ -151,6 +152,16 @@ struct GraspPlannerConfig {
   /// across its 8.4 cm instead of its 5 cm gave up after 5 corrections. Must exceed
   /// object_margin_m and be at most clearance_m.
   double min_clearance_m = 0.005;
+  /// A grasp whose pad centre lies less than this inside the object's outline as seen along the
+  /// closing axis (pad_inset_m of GraspCandidate) comes after every grasp with more, whatever
+  /// their scores. Such a pad holds only an edge of the object, and edges are rounded (a can's
+  /// rim) and where the hand's calibration error and the completion are least sure. In the
+  /// simulator, a standing potted meat can lifts with the pad centre 4 mm below its top and
+  /// slides out at 0 mm (the pads ride up over the rim); in YCB heap 30 the tracker left 3 mm of
+  /// the hand's error, and a top grasp planned with the pad centre at the can's top dropped it
+  /// twice. 12 mm: that 4 mm plus most of the 1 cm calibration error. Objects lower than the pads
+  /// (a lying gelatin box) have only such grasps and still get them, in the order of their scores.
+  double min_pad_inset_m = 0.012;
   /// The pregrasp pose is the grasp pose moved back by this along -z_G; the hand moves straight
   /// from there (thesis §5: the last part of the approach is a straight line).
   double pregrasp_distance_m = 0.10;
@@ -238,6 +249,12 @@ struct GraspCandidate {
   Eigen::Vector3d normal_thumb_W = Eigen::Vector3d::Zero();    ///< patch normal, facing -y_G
   Eigen::Vector3d normal_finger_W = Eigen::Vector3d::Zero();   ///< patch normal, facing +y_G
   double tilt_deg = 0;  ///< angle of the approach from straight down (0 top-down, 90 side)
+  /// How far the pad centre lies inside the object's outline seen along the closing axis [m]:
+  /// the least of its distances to the object's extreme points along the approach (within the
+  /// pads' width: for a top grasp, below the object's top and above its bottom) and across it
+  /// (within the pads' height). Negative when the pad centre is outside (only part of the pad
+  /// touches). See GraspPlannerConfig::min_pad_inset_m.
+  double pad_inset_m = 0;
   /// Swept gripper to the nearest scene point [m]; inf if none is within clearance_scale_m.
   double min_obstacle_distance_m = 0;
   /// Torque of the estimated weight about the closing axis [N m] (the hold rule; 0 if off).
