@@ -879,13 +879,12 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   // (min_clearance_m) only after every grasp with the full room, and among each, grasps with less
   // than min_pad_inset_m of pad inside the object's outline after the others.
   const double roomy_width = gripper.max_width_m - 2.0 * config.clearance_m;
+  const auto tier = [&](const GraspCandidate& c) {
+    return 2 * (c.contact_width_m > roomy_width) + (c.pad_inset_m < config.min_pad_inset_m);
+  };
   std::stable_sort(accepted.begin(), accepted.end(), [&](const Accepted& a, const Accepted& b) {
-    const bool tight_a = a.c.contact_width_m > roomy_width, tight_b = b.c.contact_width_m > roomy_width;
-    if (tight_a != tight_b) return tight_b;
-    const bool edge_a = a.c.pad_inset_m < config.min_pad_inset_m,
-               edge_b = b.c.pad_inset_m < config.min_pad_inset_m;
-    if (edge_a != edge_b) return edge_b;
-    return a.c.score > b.c.score;
+    const int ta = tier(a.c), tb = tier(b.c);
+    return ta != tb ? ta < tb : a.c.score > b.c.score;
   });
   const double cos_dup = std::cos(config.duplicate_angle_deg * kDegToRad);
   for (const Accepted& a : accepted) {
