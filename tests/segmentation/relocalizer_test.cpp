@@ -152,10 +152,31 @@ TEST(Relocalizer, SyntheticBoxFoundByGlobalSearch) {
   poseError(r_approximate.X_new_old, r.X_new_old, centroidOf(hyp), &rot, &trans);
   EXPECT_LT(trans, 0.001);
   EXPECT_LT(rot, 0.5);
+  // Coarse iterations against the whole scene instead of the thinned one: as accurate.
+  RelocalizerConfig unthinned = one_thread;
+  unthinned.search_coarse_stride = 1;
+  Rng rng_unthinned(5);
+  const RelocalizationResult r_unthinned = relocalize(
+      hyp, new_cloud, target, changed, Eigen::Vector3d(1, 0, 0), unthinned, rng_unthinned);
+  ASSERT_TRUE(r_unthinned.found) << r_unthinned.message;
+  poseError(r_unthinned.X_new_old, truth, centroidOf(hyp), &rot, &trans);
+  EXPECT_LT(trans, 0.003) << r_unthinned.message;
+  EXPECT_LT(rot, 2.0) << r_unthinned.message;
+  poseError(r1.X_new_old, truth, centroidOf(hyp), &rot, &trans);
+  EXPECT_LT(trans, 0.003) << r1.message;
+  EXPECT_LT(rot, 2.0) << r1.message;
   // ICP from the old pose alone does not get there.
   const ColoredIcpResult from_old = target.align(hyp, Eigen::Isometry3d::Identity());
   poseError(from_old.X_target_source, truth, centroidOf(hyp), &rot, &trans);
   EXPECT_GT(trans + rot * 0.001, 0.02);
+  // A caller that ran that ICP already (the segmenter, to verify its result) passes it in: the
+  // same search follows.
+  Rng rng_given(5);
+  const RelocalizationResult r_given =
+      relocalize(hyp, new_cloud, target, changed, Eigen::Vector3d(1, 0, 0), one_thread, rng_given,
+                 nullptr, &from_old);
+  EXPECT_TRUE(r1.X_new_old.isApprox(r_given.X_new_old, 0.0));
+  EXPECT_EQ(r1.num_inliers, r_given.num_inliers);
 }
 
 TEST(Relocalizer, InvalidInputsThrow) {

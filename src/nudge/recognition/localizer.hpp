@@ -82,6 +82,9 @@ struct LocalizerConfig {
     c.push_offsets_m.clear();
     c.check_old_pose = false;
     c.search_coarse_nn_eps = 0.5;
+    // The whole scene in the coarse iterations, as the figures above were measured; the
+    // segmenter's thinned scene (search_coarse_stride 3) is not evaluated for recognition yet.
+    c.search_coarse_stride = 1;
     return c;
   }();
   /// Truncation of a point's joint distance in the match error [m]: the relocalizer's

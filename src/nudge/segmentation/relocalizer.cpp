@@ -73,6 +73,8 @@ std::string RelocalizerConfig::validate() const {
     e << "search_keep = " << search_keep << " must be >= 1";
   else if (search_max_points < 3)
     e << "search_max_points = " << search_max_points << " must be >= 3";
+  else if (search_coarse_stride < 1)
+    e << "search_coarse_stride = " << search_coarse_stride << " must be >= 1";
   else if (!(static_max_cartesian_error_m >= 0.0))
     e << "static_max_cartesian_error_m = " << static_max_cartesian_error_m << " must be >= 0";
   else if (!(static_max_color_error >= 0.0))
@@ -128,7 +130,8 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
                                 const ColoredIcpTarget& target_new, const cv::Mat& changed_mask,
                                 const Eigen::Vector3d& push_direction_W,
                                 const RelocalizerConfig& config, Rng& rng,
-                                const KdTree3f* scene_tree_new) {
+                                const KdTree3f* scene_tree_new,
+                                const ColoredIcpResult* at_old_pose) {
   const std::string err = config.validate();
   NUDGE_CHECK(err.empty(), "RelocalizerConfig: ", err);
   NUDGE_CHECK(!hypothesis_old.empty(), "relocalize: empty hypothesis");
@@ -154,7 +157,9 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   // 1. ICP from the old pose (§3.3.3 "first the old object position is checked").
   ColoredIcpResult at_old;
   if (config.check_old_pose) {
-    at_old = target_new.align(hypothesis_old, Eigen::Isometry3d::Identity(), config.icp);
+    at_old = at_old_pose != nullptr
+                 ? *at_old_pose
+                 : target_new.align(hypothesis_old, Eigen::Isometry3d::Identity(), config.icp);
     out.starts_tried = 1;
   }
   const double old_motion = (at_old.X_target_source * centroid - centroid).norm();
@@ -319,39 +324,68 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   search_icp.num_threads = 1;
 
   // 2f. Parallel ICP over the starts, one result slot each; the old-pose result competes too.
-  // Coarse to fine: every start runs search_coarse_iterations; the search_keep best (by mean
-  // joint error, ties by index) continue to search_max_iterations from where they stopped.
+  // Coarse to fine: every start runs search_coarse_iterations against the scene thinned to every
+  // search_coarse_stride-th grid cell; the search_keep best distinct ones (by mean joint error,
+  // ties by index) go on against the whole scene to search_max_iterations from where they
+  // stopped. A start far from its object queries neighbours several cm away, and the KD-tree
+  // search visits every cell within that distance: on the thinned scene there are ~stride^2 times
+  // fewer, while the ranking of the starts stays (push_analysis_bench, YCB heap 1: the same
+  // motions at 1/3 of the cost).
+  std::optional<ColoredIcpTarget> thinned;
+  if (config.search_coarse_stride > 1) {
+    std::vector<int> cells;
+    for (int row = 0; row < grid_h; row += config.search_coarse_stride)
+      for (int col = 0; col < grid_w; col += config.search_coarse_stride)
+        if (const int i = scene_new.at(col, row); i >= 0) cells.push_back(i);
+    thinned.emplace(scene_new.cloud.subset(cells), config.icp);
+  }
+  const ColoredIcpTarget& coarse_target = thinned ? *thinned : target_new;
+  // Two poses are the same when they place the centroid within 1 cm and differ by < 10 deg.
+  auto samePose = [&](const Eigen::Isometry3d& A, const Eigen::Isometry3d& B) {
+    return (A * centroid - B * centroid).norm() < 0.01 &&
+           Eigen::AngleAxisd(A.linear().transpose() * B.linear()).angle() < 10.0 * M_PI / 180.0;
+  };
   std::vector<ColoredIcpResult> results(starts.size());
+  std::vector<int> alive(starts.size());
+  std::iota(alive.begin(), alive.end(), 0);
+  // Runs `icp` against `against` for every alive start, from its start pose or where it stopped.
+  // Items of unequal cost (a start near its object converges early), hence dynamic scheduling;
+  // each writes its own slot, so the result does not depend on the threads.
+  auto runStage = [&](const ColoredIcpTarget& against, const ColoredIcpConfig& icp, bool from_start,
+                      bool skip_converged) {
+    detail::parallelForDynamic(static_cast<int>(alive.size()), config.num_threads, [&](int k) {
+      const int s = alive[static_cast<std::size_t>(k)];
+      if (skip_converged && results[s].converged) return;
+      results[s] =
+          against.align(search_cloud, from_start ? starts[s] : results[s].X_target_source, icp);
+    });
+  };
   ColoredIcpConfig coarse_icp = search_icp;
   coarse_icp.max_iterations = std::min(config.search_coarse_iterations, search_icp.max_iterations);
   if (coarse_icp.max_iterations < search_icp.max_iterations)
     coarse_icp.nn_eps = config.search_coarse_nn_eps;
-  detail::parallelFor(static_cast<int>(starts.size()), config.num_threads, 1,
-                      [&](int begin, int end, int) {
-                        for (int s = begin; s < end; ++s)
-                          results[s] = target_new.align(search_cloud, starts[s], coarse_icp);
-                      });
+  runStage(coarse_target, coarse_icp, true, false);
   if (coarse_icp.max_iterations < search_icp.max_iterations) {
-    std::vector<int> by_error(starts.size());
-    std::iota(by_error.begin(), by_error.end(), 0);
-    std::stable_sort(by_error.begin(), by_error.end(), [&](int a, int b) {
+    // The search_keep best; a start that ended within 1 cm and 10 deg of a better one would go
+    // on to the same result, so the next distinct one takes its place.
+    std::stable_sort(alive.begin(), alive.end(), [&](int a, int b) {
       const bool va = results[a].num_inliers >= 3, vb = results[b].num_inliers >= 3;
       if (va != vb) return va;
       return results[a].mean_joint_error_m < results[b].mean_joint_error_m;
     });
-    by_error.resize(std::min<std::size_t>(by_error.size(),
-                                          static_cast<std::size_t>(config.search_keep)));
+    std::vector<int> kept;
+    for (int s : alive) {
+      if (static_cast<int>(kept.size()) >= config.search_keep) break;
+      if (std::none_of(kept.begin(), kept.end(), [&](int k) {
+            return samePose(results[k].X_target_source, results[s].X_target_source);
+          }))
+        kept.push_back(s);
+    }
+    alive = std::move(kept);
     ColoredIcpConfig fine_icp = search_icp;
     fine_icp.max_iterations = search_icp.max_iterations - coarse_icp.max_iterations;
-    detail::parallelFor(static_cast<int>(by_error.size()), config.num_threads, 1,
-                        [&](int begin, int end, int) {
-                          for (int k = begin; k < end; ++k) {
-                            const int s = by_error[k];
-                            if (results[s].converged) continue;
-                            results[s] = target_new.align(
-                                search_cloud, results[s].X_target_source, fine_icp);
-                          }
-                        });
+    // Converged on the thinned scene is not converged on the whole one.
+    runStage(target_new, fine_icp, false, !thinned.has_value());
   }
   out.starts_tried += static_cast<int>(starts.size());
   // The old-pose start, scored on the same subset so that the errors compare (index -1).
@@ -378,11 +412,8 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   std::vector<Ranked> finalists;
   for (const Ranked& r : ranked) {
     if (static_cast<int>(finalists.size()) >= config.num_finalists) break;
-    const bool same = std::any_of(finalists.begin(), finalists.end(), [&](const Ranked& f) {
-      const double dt = (r.X * centroid - f.X * centroid).norm();
-      const double da = Eigen::AngleAxisd(r.X.linear().transpose() * f.X.linear()).angle();
-      return dt < 0.01 && da < 10.0 * M_PI / 180.0;
-    });
+    const bool same = std::any_of(finalists.begin(), finalists.end(),
+                                  [&](const Ranked& f) { return samePose(r.X, f.X); });
     if (!same) finalists.push_back(r);
   }
   if (finalists.empty()) finalists.push_back({0.0, -1, at_old.X_target_source});

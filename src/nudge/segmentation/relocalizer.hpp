@@ -46,6 +46,11 @@ struct RelocalizerConfig {
   int search_coarse_iterations = 8;
   /// Starts that continue after the coarse iterations.
   int search_keep = 16;
+  /// The coarse iterations align against the scene thinned to every k-th cell of its grid in
+  /// both directions (1 = the whole scene): they only rank the starts, and most starts are far
+  /// from any matching surface, where a KD-tree query costs most. 3 (6-7 mm spacing at 0.6-0.8 m
+  /// and stride 2) made the search ~2.5x cheaper with the same motions found on YCB heap 1.
+  int search_coarse_stride = 3;
   /// The coarse iterations may search approximate nearest neighbours (ColoredIcpConfig::nn_eps):
   /// they only rank the starts, and from several cm off a neighbour up to sqrt(1 + eps) times as
   /// far as the nearest pulls much the same way; the fine iterations and the refinement search
@@ -153,11 +158,14 @@ struct RelocalizationResult {
 /// horizontal part is used; zero = no bias). `rng` draws the search subset. Throws nudge::Error
 /// for an invalid config, mismatched sizes or an empty hypothesis. `scene_tree_new`, if given, is
 /// a cartesian KD-tree over scene_new.cloud.points_W (the refinement's matches; built here
-/// otherwise) for callers that relocalize many times in one scene.
+/// otherwise) for callers that relocalize many times in one scene. `at_old_pose`, if given, is
+/// the result of target_new.align(hypothesis_old, Identity, config.icp), for a caller that ran
+/// it already (to check the old pose itself); used only with config.check_old_pose.
 RelocalizationResult relocalize(const PointCloud& hypothesis_old, const OrganizedCloud& scene_new,
                                 const ColoredIcpTarget& target_new, const cv::Mat& changed_mask,
                                 const Eigen::Vector3d& push_direction_W,
                                 const RelocalizerConfig& config, Rng& rng,
-                                const KdTree3f* scene_tree_new = nullptr);
+                                const KdTree3f* scene_tree_new = nullptr,
+                                const ColoredIcpResult* at_old_pose = nullptr);
 
 }  // namespace nudge
