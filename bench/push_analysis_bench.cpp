@@ -74,6 +74,7 @@ const Recording& recording() {
 void report(benchmark::State& state, const PushUpdate& u) {
   state.counters["hypotheses"] = static_cast<double>(u.updates.size());
   state.counters["change_ms"] = u.ms.change_ms;
+  state.counters["cloud_ms"] = u.ms.cloud_ms;
   state.counters["relocalize_ms"] = u.ms.relocalize_ms;
   state.counters["refine_ms"] = u.ms.refine_ms;
   state.SetLabel(u.message);

@@ -69,6 +69,7 @@ Json pushJson(const PushRecord& r) {
       ju["confirmed"] = u.num_confirmed;
       ju["candidates"] = u.num_candidates;
       ju["from_previous_motion"] = u.from_previous_motion;
+      ju["from_old_pose"] = u.from_old_pose;
     }
     updates.push_back(std::move(ju));
   }

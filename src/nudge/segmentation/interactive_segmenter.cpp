@@ -400,12 +400,21 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
     VerificationResult v;
     bool have = false;
+    // A hint is verified as it is first: a hypothesis on the object it came from moved with
+    // it exactly, and the re-estimation from the confirmed points below refines it. Only a hint
+    // that does not fit as it is gets ICP.
     for (const Eigen::Isometry3d& hint : motions) {
-      const ColoredIcpResult icp = target.align(source, hint, hint_icp);
-      VerificationResult vh = verifyMotion(source, icp.X_target_source, scene, scene_tree, changed,
-                                           vcfg, config_.num_threads);
+      VerificationResult vh =
+          verifyMotion(source, hint, scene, scene_tree, changed, vcfg, config_.num_threads);
+      Eigen::Isometry3d X_hint = hint;
+      if (!vh.verified) {
+        const ColoredIcpResult icp = target.align(source, hint, hint_icp);
+        vh = verifyMotion(source, icp.X_target_source, scene, scene_tree, changed, vcfg,
+                          config_.num_threads);
+        X_hint = icp.X_target_source;
+      }
       if (vh.verified) {
-        X = icp.X_target_source;
+        X = X_hint;
         v = std::move(vh);
         have = true;
         w.u.from_previous_motion = true;
@@ -421,11 +430,30 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       w.u.reason = why.str();
       continue;
     }
+    ColoredIcpResult at_old;
     if (!have) {
       if (t.num_confirmed <= 0) ++searches;
-      const RelocalizationResult r =
-          relocalize(source, scene, target, changed, push_direction_W, reloc_config, rng,
-                     &scene_tree);
+      // §3.3.3 checks the old position first. From there ICP may land on the moved object
+      // already (colour pulls it along a short push); a converged result that passes
+      // verification is taken as a motion hint's is, and the global search is not needed. An
+      // unconverged one is not: on YCB heap 1, 50 iterations from the old pose left a turned
+      // box at 3 cm and 30 deg with 63 % of its points confirmed, where the search found 13 cm
+      // and 73 deg with 88 %.
+      ColoredIcpConfig old_icp = reloc_config.icp;
+      old_icp.num_threads = config_.num_threads;
+      at_old = target.align(source, Eigen::Isometry3d::Identity(), old_icp);
+      VerificationResult vo = verifyMotion(source, at_old.X_target_source, scene, scene_tree,
+                                           changed, vcfg, config_.num_threads);
+      if (at_old.converged && vo.verified) {
+        X = at_old.X_target_source;
+        v = std::move(vo);
+        have = true;
+        w.u.from_old_pose = true;
+      }
+    }
+    if (!have) {
+      const RelocalizationResult r = relocalize(source, scene, target, changed, push_direction_W,
+                                                reloc_config, rng, &scene_tree, &at_old);
       if (!r.found) {
         reloc_ms += msSince(r0);
         w.u.status = HypothesisUpdate::Status::kNotFound;
@@ -453,7 +481,10 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     }
 
     // §3.4.1: re-estimate the motion from the confirmed points only, then verify every point of
-    // the hypothesis -- confirmed ones and the candidates of the last push -- with it.
+    // the hypothesis -- confirmed ones and the candidates of the last push -- with it. (Also for
+    // a motion hint that fitted as it was: skipping it there, on the grounds that a larger
+    // hypothesis's confirmed points had estimated it, merged more hypotheses into wrong ones and
+    // cost 0.05-0.07 F1 after 2-3 pushes on YCB heaps 1-20.)
     if (static_cast<int>(v.confirmed.size()) >= config_.min_confirmed_points) {
       ColoredIcpConfig refine_icp = config_.relocalizer.icp;
       refine_icp.num_threads = config_.num_threads;
@@ -543,10 +574,15 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     w.u.num_candidates = static_cast<int>(w.candidates.size());
     std::ostringstream why;
     why << "moved " << w.u.translation_m << " m, " << w.u.rotation_deg << " deg"
-        << (w.u.from_previous_motion ? " (motion of a larger hypothesis)" : "") << "; "
-        << w.u.num_confirmed << " confirmed, " << w.u.num_candidates << " candidates";
+        << (w.u.from_previous_motion ? " (motion of a larger hypothesis)" : "")
+        << (w.u.from_old_pose ? " (ICP from the old pose)" : "") << "; " << w.u.num_confirmed
+        << " confirmed, " << w.u.num_candidates << " candidates";
     w.u.reason = why.str();
-    motions.push_back(X);
+    // A hint ICP would refine to the same place adds only cost: many hypotheses lie on the
+    // pushed object and move with it (sameMotion: within 1 cm and 5 deg at this hypothesis).
+    if (std::none_of(motions.begin(), motions.end(),
+                     [&](const Eigen::Isometry3d& m) { return sameMotion(m, X, t.points); }))
+      motions.push_back(X);
     refine_ms += msSince(f0);
   }
 

@@ -76,9 +76,10 @@ struct SegmenterConfig {
   /// millimetre.
   int max_motion_points = 1500;
   /// Global searches (§3.3.3) per push for hypotheses nothing has confirmed yet, largest first;
-  /// the smaller ones only try the motions found so far in the push (one ICP run each). A search
-  /// costs ~0.3-0.5 s; the first push finds 10-20 initial hypotheses in changed regions, most of
-  /// them on the pushed object (fitted by its motion) or partly covered static neighbours.
+  /// the smaller ones only try the motions found so far in the push (each as it is, then one ICP
+  /// run from it). A search costs ~0.2-0.35 s; the first push finds 10-20 initial hypotheses in
+  /// changed regions, most of them on the pushed object (fitted by its motion) or partly covered
+  /// static neighbours.
   /// Confirmed (tracked) hypotheses are always searched.
   int max_global_searches = 3;
   /// A hypothesis is relocalized only when at least this fraction of its points lie in changed
@@ -178,6 +179,7 @@ struct HypothesisUpdate {
   int num_confirmed = 0;         ///< after the push
   int num_candidates = 0;        ///< after the push
   bool from_previous_motion = false;  ///< the motion of another hypothesis of this push fitted
+  bool from_old_pose = false;         ///< ICP from the old pose found the motion; no global search
 };
 
 const char* toString(HypothesisUpdate::Status status);
