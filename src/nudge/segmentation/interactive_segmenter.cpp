@@ -442,13 +442,15 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       ColoredIcpConfig old_icp = reloc_config.icp;
       old_icp.num_threads = config_.num_threads;
       at_old = target.align(source, Eigen::Isometry3d::Identity(), old_icp);
-      VerificationResult vo = verifyMotion(source, at_old.X_target_source, scene, scene_tree,
-                                           changed, vcfg, config_.num_threads);
-      if (at_old.converged && vo.verified) {
-        X = at_old.X_target_source;
-        v = std::move(vo);
-        have = true;
-        w.u.from_old_pose = true;
+      if (at_old.converged) {
+        VerificationResult vo = verifyMotion(source, at_old.X_target_source, scene, scene_tree,
+                                             changed, vcfg, config_.num_threads);
+        if (vo.verified) {
+          X = at_old.X_target_source;
+          v = std::move(vo);
+          have = true;
+          w.u.from_old_pose = true;
+        }
       }
     }
     if (!have) {
