@@ -124,7 +124,14 @@ Run registerEvalSegmentation(CLI::App& eval) {
       ->check(CLI::IsMember({"heap", "spread"}))
       ->capture_default_str();
   sub->add_flag("--no-lccp", *no_lccp, "Skip the LCCP baseline");
-  return [o, pushes, depth, layout, no_lccp]() {
+  auto backward_rounds =
+      std::make_shared<int>(SegmenterConfig{}.backward_verification_rounds);
+  sub->add_option("--backward-rounds", *backward_rounds,
+                  "Rounds per push in which candidates the push shows moving with the object are "
+                  "confirmed at once (0 = the thesis: every candidate waits for the next push)")
+      ->check(CLI::Range(0, 10))
+      ->capture_default_str();
+  return [o, pushes, depth, layout, no_lccp, backward_rounds]() {
     eval::SegmentationEvalConfig config;
     config.scenes = o->scenes;
     config.seed = o->seed;
@@ -134,6 +141,7 @@ Run registerEvalSegmentation(CLI::App& eval) {
     config.depth = sim::parseDepthMode(*depth);
     config.layout = sim::parseLayout(*layout);
     config.run_lccp = !*no_lccp;
+    config.episode.segmenter.backward_verification_rounds = *backward_rounds;
     if (std::string e = config.validate(); !e.empty()) NUDGE_FAIL(e);
     checkJsonTarget(o->json);
     progress("eval segmentation", std::to_string(config.scenes) + " scenes from seed " +

@@ -31,6 +31,7 @@ Run registerSegment(CLI::App& app) {
     std::string depth = "rgbd";
     std::string out;
     std::string record;
+    int backward_rounds = SegmenterConfig{}.backward_verification_rounds;
   };
   auto o = std::make_shared<Options>();
   CLI::App* sub = app.add_subcommand(
@@ -51,6 +52,11 @@ Run registerSegment(CLI::App& app) {
       ->capture_default_str();
   sub->add_option("--depth", o->depth, "rgbd (structured-light-like noise) or stereo (SGBM)")
       ->check(CLI::IsMember({"rgbd", "stereo"}))
+      ->capture_default_str();
+  sub->add_option("--backward-rounds", o->backward_rounds,
+                  "Rounds per push in which candidates the push shows moving with the object are "
+                  "confirmed at once (0 = the thesis: every candidate waits for the next push)")
+      ->check(CLI::Range(0, 10))
       ->capture_default_str();
   sub->add_option("--out", o->out, "Output directory")->required();
   sub->add_option("--record", o->record,
@@ -76,6 +82,7 @@ Run registerSegment(CLI::App& app) {
     }
     robot::EpisodeConfig config;
     config.num_pushes = o->pushes;
+    config.segmenter.backward_verification_rounds = o->backward_rounds;
 
     progress("segment", "building scene " + std::to_string(o->seed));
     const eval::SimEpisode sim_episode =

@@ -189,6 +189,30 @@ eval::MaskScore scoreConfirmed(const TrackedHypothesis& t, const RgbdFrame& fram
   return eval::scoreMask(eval::binarize(density, 0.5), eval::instanceMask(inst, instance));
 }
 
+/// The `fraction` of the points of `instance` in `oc` at one end of its major image axis (the
+/// smallest coordinate along it).
+std::vector<int> oneEndOf(const OrganizedCloud& oc, const cv::Mat& inst, int instance,
+                          double fraction) {
+  std::vector<int> idx = instancePoints(oc, inst, instance);
+  if (idx.empty()) return idx;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (int i : idx) mean += oc.cloud.pixels[i].cast<double>();
+  mean /= static_cast<double>(idx.size());
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (int i : idx) {
+    const Eigen::Vector2d d = oc.cloud.pixels[i].cast<double>() - mean;
+    cov += d * d.transpose();
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
+  const Eigen::Vector2d axis = eig.eigenvectors().col(1);  // largest eigenvalue last
+  std::sort(idx.begin(), idx.end(), [&](int a, int b) {
+    return oc.cloud.pixels[a].cast<double>().dot(axis) <
+           oc.cloud.pixels[b].cast<double>().dot(axis);
+  });
+  idx.resize(static_cast<std::size_t>(fraction * static_cast<double>(idx.size())));
+  return idx;
+}
+
 void record(const std::string& key, double value) {
   ::testing::Test::RecordProperty(key, std::to_string(value));
 }
@@ -279,25 +303,10 @@ TEST(InteractiveSegmenter, PartialHypothesisGrowsOverPushesToTheWholeObject) {
   const int moved = mostVisible(*world, before, inst_before);
   ASSERT_GT(moved, 0);
 
-  // The 25 % of the object's points at one end of its major image axis (smallest coordinate).
-  std::vector<int> idx = instancePoints(before, inst_before, moved);
-  ASSERT_GT(idx.size(), 300u);
-  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-  for (int i : idx) mean += before.cloud.pixels[i].cast<double>();
-  mean /= static_cast<double>(idx.size());
-  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
-  for (int i : idx) {
-    const Eigen::Vector2d d = before.cloud.pixels[i].cast<double>() - mean;
-    cov += d * d.transpose();
-  }
-  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d> eig(cov);
-  const Eigen::Vector2d axis = eig.eigenvectors().col(1);  // largest eigenvalue last
-  std::sort(idx.begin(), idx.end(), [&](int a, int b) {
-    return before.cloud.pixels[a].cast<double>().dot(axis) <
-           before.cloud.pixels[b].cast<double>().dot(axis);
-  });
-  const std::size_t num_object = idx.size();
-  idx.resize(num_object / 4);
+  // The 25 % of the object's points at one end of its major image axis.
+  const std::size_t num_object = instancePoints(before, inst_before, moved).size();
+  ASSERT_GT(num_object, 300u);
+  const std::vector<int> idx = oneEndOf(before, inst_before, moved, 0.25);
   segmenter.setInitialHypotheses({hypothesisOf(before.cloud.subset(idx))});
   ::testing::Test::RecordProperty("object", world->objects()[moved - 1].asset.id);
   record("object_points", static_cast<double>(num_object));
@@ -355,6 +364,53 @@ TEST(InteractiveSegmenter, PartialHypothesisGrowsOverPushesToTheWholeObject) {
   EXPECT_GE(score.recall, 0.90) << log;
   EXPECT_GE(score.precision, 0.90) << log;
   EXPECT_EQ(world->warningCount(), 0);
+}
+
+// A candidate the push itself shows moving with the object -- moved back, it matches the scene
+// before the push, and that old place is empty now -- is confirmed by that push
+// (SegmenterConfig::backward_verification_rounds); the thesis waits for the next push. One push
+// of the hypothesis on one end of an object, with and without.
+TEST(InteractiveSegmenter, CandidatesThePushShowsMovingAreConfirmedByIt) {
+  double recall[2] = {0.0, 0.0};
+  std::string log;
+  for (int rounds : {0, 3}) {
+    auto world = makeWorld(11);
+    SegmenterConfig config = testConfig();
+    config.backward_verification_rounds = rounds;
+    InteractiveSegmenter segmenter(config);
+    const RgbdFrame first = recordBackground(*world, segmenter);
+    const OrganizedCloud before = makeOrganizedCloud(first, stride2());
+    const cv::Mat inst_before = world->renderInstances();
+    const int moved = mostVisible(*world, before, inst_before);
+    ASSERT_GT(moved, 0);
+    segmenter.setInitialHypotheses(
+        {hypothesisOf(before.cloud.subset(oneEndOf(before, inst_before, moved, 0.25)))});
+    const Eigen::Vector3d dir = freeDirection(*world, moved, 0.07);
+    ASSERT_GT(dir.norm(), 0.5) << "no free direction";
+    moveObject(*world, moved, dir, 0.07, 10.0);
+    const RgbdFrame after = world->captureFrame();
+    const cv::Mat inst_after = world->renderInstances();
+    const PushUpdate u = segmenter.update(after, dir);
+    log += "\n" + std::to_string(rounds) + " rounds: " + describe(u);
+    const TrackedHypothesis* sel = segmenter.selected();
+    ASSERT_NE(sel, nullptr) << log;
+    const eval::MaskScore score = scoreConfirmed(*sel, after, inst_after, moved);
+    const HypothesisUpdate* hu = updateOf(u, sel->id);
+    ASSERT_NE(hu, nullptr) << log;
+    recall[rounds > 0 ? 1 : 0] = score.recall;
+    const std::string key = "rounds" + std::to_string(rounds);
+    record(key + "_recall", score.recall);
+    record(key + "_precision", score.precision);
+    record(key + "_confirmed_backward", hu->num_confirmed_backward);
+    EXPECT_GE(score.precision, 0.95) << log;
+    if (rounds == 0) {
+      EXPECT_EQ(hu->num_confirmed_backward, 0) << log;
+    } else {
+      EXPECT_GT(hu->num_confirmed_backward, 0) << log;
+    }
+  }
+  EXPECT_GE(recall[1], 0.70) << log;  // measured 0.74 (0.22 without)
+  EXPECT_GE(recall[1], recall[0] + 0.4) << log;
 }
 
 // ---- pushes that moved nothing (§3.3.1) --------------------------------------------------------
@@ -565,6 +621,10 @@ TEST(InteractiveSegmenter, UsageErrorsThrow) {
   c = testConfig();
   c.extension_reach_m = -1.0;
   EXPECT_NE(c.validate().find("extension_reach_m"), std::string::npos) << c.validate();
+  EXPECT_THROW(InteractiveSegmenter{c}, Error);
+  c = testConfig();
+  c.backward_verification_rounds = -1;
+  EXPECT_NE(c.validate().find("backward_verification_rounds"), std::string::npos) << c.validate();
   EXPECT_THROW(InteractiveSegmenter{c}, Error);
   c = testConfig();
   c.verification.min_motion_m = -0.01;

@@ -329,7 +329,9 @@ void writeSegmentationEvalJson(const SegmentationEvalResult& r,
                        {"layout", config.layout == sim::Layout::kHeap ? "heap" : "spread"},
                        {"depth", config.depth == sim::DepthMode::kRgbd ? "rgbd" : "stereo"},
                        {"pushes", config.pushes},
-                       {"stride", config.episode.segmenter.cloud.pixel_stride}}}});
+                       {"stride", config.episode.segmenter.cloud.pixel_stride},
+                       {"backward_rounds",
+                        config.episode.segmenter.backward_verification_rounds}}}});
 }
 
 }  // namespace nudge::eval

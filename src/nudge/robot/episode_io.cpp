@@ -68,6 +68,7 @@ Json pushJson(const PushRecord& r) {
     if (u.status == HypothesisUpdate::Status::kMoved) {
       ju["confirmed"] = u.num_confirmed;
       ju["candidates"] = u.num_candidates;
+      ju["confirmed_backward"] = u.num_confirmed_backward;
       ju["from_previous_motion"] = u.from_previous_motion;
       ju["from_old_pose"] = u.from_old_pose;
     }

@@ -133,6 +133,20 @@ std::vector<int> growCandidates(const OrganizedCloud& scene, const std::vector<i
   return out;
 }
 
+/// True when `frame` sees the point p_W: it projects into the image, the depth there is valid
+/// and not more than tol_m in front of the point (nothing hides it).
+bool seenIn(const RgbdFrame& frame, const Eigen::Isometry3d& X_CW, const Eigen::Vector3f& p_W,
+            double tol_m) {
+  const Eigen::Vector3d p_C = X_CW * p_W.cast<double>();
+  const auto uv = frame.camera.project(p_C);
+  if (!uv) return false;
+  const int u = static_cast<int>(std::lround(uv->x()));
+  const int v = static_cast<int>(std::lround(uv->y()));
+  if (u < 0 || v < 0 || u >= frame.depth_m.cols || v >= frame.depth_m.rows) return false;
+  const float d = frame.depth_m.at<float>(v, u);
+  return d > 0.0f && d >= p_C.z() - tol_m;
+}
+
 /// True when two motions move the points `at` alike: their centroid lands within 1 cm and the
 /// rotations differ by less than 5 deg.
 bool sameMotion(const Eigen::Isometry3d& A, const Eigen::Isometry3d& B, const PointCloud& at) {
@@ -176,6 +190,8 @@ std::string SegmenterConfig::validate() const {
     e << "extension_reach_m = " << extension_reach_m << " must be >= 0";
   else if (!(extension_max_step_m > 0.0))
     e << "extension_max_step_m = " << extension_max_step_m << " must be > 0";
+  else if (backward_verification_rounds < 0)
+    e << "backward_verification_rounds = " << backward_verification_rounds << " must be >= 0";
   else if (!(merge_overlap > 0.0 && merge_overlap <= 1.0))
     e << "merge_overlap = " << merge_overlap << " must be in (0, 1]";
   else if (min_confirmed_points < 3)
@@ -235,6 +251,9 @@ void InteractiveSegmenter::addBackground(const RgbdFrame& frame) {
     background_X_WC_ = frame.X_WC;
   }
   detector_.addBackground(frame);
+  last_background_ = frame;
+  last_background_.color = frame.color.clone();
+  last_background_.depth_m = frame.depth_m.clone();
 }
 
 void InteractiveSegmenter::setExcluded(const std::vector<Eigen::Vector3f>& points_W,
@@ -565,26 +584,128 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       continue;
     }
 
-    // §3.4.1: extension by candidates, grown over the surface from the confirmed points.
-    for (int c : growCandidates(scene, w.confirmed_scene, taken, X, changed, background_camera_,
-                                background_X_WC_, config_.extension_reach_m,
-                                config_.extension_max_step_m))
-      if (taken.insert(c).second) w.candidates.push_back(c);
     w.moved = true;
     w.u.status = HypothesisUpdate::Status::kMoved;
+    // A hint ICP would refine to the same place adds only cost: many hypotheses lie on the
+    // pushed object and move with it (sameMotion: within 1 cm and 5 deg at this hypothesis).
+    if (std::none_of(motions.begin(), motions.end(),
+                     [&](const Eigen::Isometry3d& m) { return sameMotion(m, X, t.points); }))
+      motions.push_back(X);
+    refine_ms += msSince(f0);
+  }
+
+  // §3.4.1: extension by candidates, grown over the surface from the confirmed points, once
+  // every motion of the push is known. Those the push itself shows to have moved with the
+  // hypothesis are confirmed at once (backward_verification_rounds) and the growth goes on from
+  // them -- unless another motion of this push explains them as well: a neighbour pushed along
+  // (a bowl the drill shoved, rotationally symmetric and of one colour) can match the drill's
+  // motion by chance, and its own motion better.
+  const VerificationConfig& vc = config_.verification;
+  // The scene before the push, built when a backward verification first needs it.
+  std::unique_ptr<const OrganizedCloud> before_scene;
+  std::unique_ptr<const KdTree3f> before_tree;
+  const Eigen::Isometry3d X_CW_after = after.X_WC.inverse();
+  // Which of the scene points `idx` moved by M (W, old to new): moved back, they match the scene
+  // before the push, and nothing matching is left at that old place now -- which the new frame
+  // must see: a place hidden now behind the moved object (table behind a box pushed towards the
+  // camera) tells nothing.
+  auto movedBy = [&](const std::vector<int>& idx, const Eigen::Isometry3d& M) {
+    if (idx.empty()) return std::vector<char>();
+    if (!before_scene) {
+      before_scene = std::make_unique<const OrganizedCloud>(
+          makeOrganizedCloud(last_background_, config_.cloud));
+      before_tree = std::make_unique<const KdTree3f>(before_scene->cloud.points_W);
+    }
+    const PointCloud back = scene.cloud.subset(idx).transformed(M.inverse());
+    const std::vector<PointMatch> was_there = matchToScene(
+        back, before_scene->cloud, *before_tree, vc.match_max_cartesian_m, vc, config_.num_threads);
+    const std::vector<PointMatch> still_there =
+        matchToScene(back, scene.cloud, scene_tree, config_.static_match_max_cartesian_m, vc,
+                     config_.num_threads);
+    std::vector<char> moved_by(idx.size(), 0);
+    for (std::size_t g = 0; g < idx.size(); ++g) {
+      const PointMatch& b = was_there[g];
+      const PointMatch& st = still_there[g];
+      moved_by[g] = b.cartesian_m <= vc.match_max_cartesian_m &&
+                    b.color <= vc.match_max_color_error &&
+                    !(st.cartesian_m <= config_.static_match_max_cartesian_m &&
+                      st.color <= vc.match_max_color_error) &&
+                    seenIn(after, X_CW_after, back.points_W[g], vc.match_max_cartesian_m);
+    }
+    return moved_by;
+  };
+  constexpr char kUnknown = 0, kNotMovedBy = 1, kMovedBy = 2;
+  std::vector<std::vector<char>> by_motion(motions.size());  // per scene point, lazily
+  // Most confirmed first, as the overlap test below ranks them. A hypothesis whose confirmed
+  // points are already mostly a larger one's gets its candidates without the backward test: the
+  // overlap test drops it anyway (on the first push, 10-20 hypotheses lie on the pushed object).
+  std::vector<int> extend_order;
+  for (int k : order)
+    if (work[k].moved) extend_order.push_back(k);
+  std::stable_sort(extend_order.begin(), extend_order.end(), [&](int a, int b) {
+    return work[a].confirmed_scene.size() > work[b].confirmed_scene.size();
+  });
+  std::vector<char> claimed(scene.cloud.size(), 0);
+  for (int k : extend_order) {
+    Work& w = work[k];
+    const auto f0 = std::chrono::steady_clock::now();
+    std::size_t held = 0;
+    for (int i : w.confirmed_scene) held += claimed[static_cast<std::size_t>(i)];
+    const bool overlapped = static_cast<double>(held) >=
+                            config_.merge_overlap * static_cast<double>(w.confirmed_scene.size());
+    const int backward_rounds = overlapped ? 0 : config_.backward_verification_rounds;
+    const Eigen::Isometry3d X = w.u.X_new_old;
+    std::vector<std::size_t> others;  // indices into motions
+    for (std::size_t m = 0; m < motions.size(); ++m)
+      if (!sameMotion(motions[m], X, tracks_[k].points)) others.push_back(m);
+    std::unordered_set<int> taken(w.confirmed_scene.begin(), w.confirmed_scene.end());
+    std::vector<int> seeds = w.confirmed_scene;
+    const std::size_t confirmed_before = w.confirmed_scene.size();
+    for (int round = 0; !seeds.empty(); ++round) {
+      std::vector<int> grown;
+      for (int c : growCandidates(scene, seeds, taken, X, changed, background_camera_,
+                                  background_X_WC_, config_.extension_reach_m,
+                                  config_.extension_max_step_m))
+        if (taken.insert(c).second) grown.push_back(c);
+      seeds.clear();
+      if (round >= backward_rounds || grown.empty()) {
+        w.candidates.insert(w.candidates.end(), grown.begin(), grown.end());
+        continue;
+      }
+      const std::vector<char> by_x = movedBy(grown, X);
+      std::vector<int> passed;
+      for (std::size_t g = 0; g < grown.size(); ++g)
+        (by_x[g] ? passed : w.candidates).push_back(grown[g]);
+      std::vector<char> ambiguous(passed.size(), 0);
+      for (std::size_t m : others) {
+        // Many hypotheses lie on one object: each point is tested once per motion of the push.
+        std::vector<char>& known = by_motion[m];
+        if (known.empty()) known.assign(scene.cloud.size(), kUnknown);
+        std::vector<int> ask;
+        for (int i : passed)
+          if (known[static_cast<std::size_t>(i)] == kUnknown) ask.push_back(i);
+        const std::vector<char> by_m = movedBy(ask, motions[m]);
+        for (std::size_t g = 0; g < ask.size(); ++g)
+          known[static_cast<std::size_t>(ask[g])] = by_m[g] ? kMovedBy : kNotMovedBy;
+        for (std::size_t g = 0; g < passed.size(); ++g)
+          ambiguous[g] |= known[static_cast<std::size_t>(passed[g])] == kMovedBy ? 1 : 0;
+      }
+      for (std::size_t g = 0; g < passed.size(); ++g)
+        if (!ambiguous[g]) seeds.push_back(passed[g]);
+      w.confirmed_scene.insert(w.confirmed_scene.end(), seeds.begin(), seeds.end());
+    }
+    if (!overlapped)
+      for (int i : w.confirmed_scene) claimed[static_cast<std::size_t>(i)] = 1;
+    w.u.num_confirmed_backward = static_cast<int>(w.confirmed_scene.size() - confirmed_before);
     w.u.num_confirmed = static_cast<int>(w.confirmed_scene.size());
     w.u.num_candidates = static_cast<int>(w.candidates.size());
     std::ostringstream why;
     why << "moved " << w.u.translation_m << " m, " << w.u.rotation_deg << " deg"
         << (w.u.from_previous_motion ? " (motion of a larger hypothesis)" : "")
         << (w.u.from_old_pose ? " (ICP from the old pose)" : "") << "; " << w.u.num_confirmed
-        << " confirmed, " << w.u.num_candidates << " candidates";
+        << " confirmed (" << w.u.num_confirmed_backward
+        << " of them candidates the push verified), " << w.u.num_candidates << " candidates";
     w.u.reason = why.str();
-    // A hint ICP would refine to the same place adds only cost: many hypotheses lie on the
-    // pushed object and move with it (sameMotion: within 1 cm and 5 deg at this hypothesis).
-    if (std::none_of(motions.begin(), motions.end(),
-                     [&](const Eigen::Isometry3d& m) { return sameMotion(m, X, t.points); }))
-      motions.push_back(X);
     refine_ms += msSince(f0);
   }
 

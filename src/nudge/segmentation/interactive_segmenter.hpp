@@ -18,7 +18,10 @@
 //   4. extension (§3.4.1): scene points near the confirmed ones, in a changed pixel, whose old
 //      position was in a changed pixel too, become candidates -- "near" measured along the
 //      surface (grid neighbours without a depth jump), so that a hypothesis covering a corner of
-//      an object reaches its far side within one push but does not step onto a neighbour;
+//      an object reaches its far side within one push but does not step onto a neighbour; beyond
+//      the thesis and off by default, a candidate that this push already shows moving with the
+//      hypothesis (moved back, it matches the frame before the push, and its old place is empty
+//      now) can be confirmed at once, the growth going on from it (backward_verification_rounds);
 //   5. new hypotheses from the clusters of changed scene points no hypothesis explains (§3.3.1);
 //   6. overlapping hypotheses: the one with fewer confirmed points is dropped (§3.4.2, Fig. 3.10),
 //      its points joining the other when both moved alike (one object);
@@ -106,6 +109,25 @@ struct SegmenterConfig {
   /// turns around convex edges) but stops at the depth jump to a neighbouring object, where the
   /// thesis's plain distance criterion would step over a gap of up to its radius.
   double extension_max_step_m = 0.006;
+  /// Beyond the thesis, which verifies every candidate by the next push: a candidate is
+  /// confirmed by the push that found it when that push already shows it moved with the object
+  /// -- the per-point test above run backwards in time. Moved back by the inverse motion, it
+  /// matches the last frame before the push (within verification.match_max_cartesian_m, with a
+  /// matching colour), and the new frame has no matching point at that old place (within
+  /// static_match_max_cartesian_m): the surface was there before and has left. A candidate whose
+  /// old place was hidden, or matched nothing, waits for the next push as in the thesis. One
+  /// that another motion of the same push (not within 1 cm / 5 deg of this one) explains as
+  /// well is dropped: a rotationally symmetric bowl of one colour, shoved along by the pushed
+  /// drill, matched the drill's motion by chance. Growth and this test alternate up to this many
+  /// rounds per push, each growing from the points the last one confirmed (the last growth gives
+  /// the candidates); 0 = the thesis (no candidate is confirmed before the next push).
+  /// Off by default. eval segmentation with 3 rounds, F1 after 1 / 2 / 3 pushes: YCB heaps 1-20
+  /// 0.790 / 0.869 / 0.849 (0.736 / 0.878 / 0.914 without), heaps 21-40 0.730 / 0.815 / 0.838
+  /// (0.687 / 0.821 / 0.830). By the second push the next-push verification has confirmed the
+  /// same parts, and the wider first extension lets in more of a neighbour moved alongside
+  /// (precision 0.90 instead of 0.94 after 3 pushes on heaps 1-20). Worth it when only one push
+  /// can be made.
+  int backward_verification_rounds = 0;
   /// Two hypotheses overlap when this fraction of the smaller one's points are also points of the
   /// larger one (the same scene points after the snap); the one with fewer confirmed points is
   /// then dropped (§3.4.2).
@@ -178,6 +200,9 @@ struct HypothesisUpdate {
   double rotation_deg = 0.0;
   int num_confirmed = 0;         ///< after the push
   int num_candidates = 0;        ///< after the push
+  /// Of num_confirmed, the candidates grown in this push and confirmed by it (backward
+  /// verification, SegmenterConfig::backward_verification_rounds).
+  int num_confirmed_backward = 0;
   bool from_previous_motion = false;  ///< the motion of another hypothesis of this push fitted
   bool from_old_pose = false;         ///< ICP from the old pose found the motion; no global search
 };
@@ -265,6 +290,9 @@ class InteractiveSegmenter {
   /// The first background frame's camera (pixels of the tracked points refer to it).
   CameraModel background_camera_;
   Eigen::Isometry3d background_X_WC_ = Eigen::Isometry3d::Identity();
+  /// The last background frame added (a deep copy): the scene before the push, for the
+  /// backward verification of candidates.
+  RgbdFrame last_background_;
 };
 
 }  // namespace nudge
