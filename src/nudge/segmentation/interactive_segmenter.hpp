@@ -122,10 +122,10 @@ struct SegmenterConfig {
   /// rounds per push, each growing from the points the last one confirmed (the last growth gives
   /// the candidates); 0 = the thesis (no candidate is confirmed before the next push).
   /// Off by default. eval segmentation with 3 rounds, F1 after 1 / 2 / 3 pushes: YCB heaps 1-20
-  /// 0.790 / 0.869 / 0.849 (0.736 / 0.878 / 0.914 without), heaps 21-40 0.730 / 0.815 / 0.838
+  /// 0.781 / 0.850 / 0.875 (0.736 / 0.878 / 0.914 without), heaps 21-40 0.721 / 0.781 / 0.830
   /// (0.687 / 0.821 / 0.830). By the second push the next-push verification has confirmed the
   /// same parts, and the wider first extension lets in more of a neighbour moved alongside
-  /// (precision 0.90 instead of 0.94 after 3 pushes on heaps 1-20). Worth it when only one push
+  /// (precision 0.89 instead of 0.94 after 3 pushes on heaps 1-20). Worth it when only one push
   /// can be made.
   int backward_verification_rounds = 0;
   /// Two hypotheses overlap when this fraction of the smaller one's points are also points of the
