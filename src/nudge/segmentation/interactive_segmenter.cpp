@@ -251,9 +251,11 @@ void InteractiveSegmenter::addBackground(const RgbdFrame& frame) {
     background_X_WC_ = frame.X_WC;
   }
   detector_.addBackground(frame);
-  last_background_ = frame;
-  last_background_.color = frame.color.clone();
-  last_background_.depth_m = frame.depth_m.clone();
+  if (config_.backward_verification_rounds > 0) {  // only the backward test needs it
+    last_background_ = frame;
+    last_background_.color = frame.color.clone();
+    last_background_.depth_m = frame.depth_m.clone();
+  }
 }
 
 void InteractiveSegmenter::setExcluded(const std::vector<Eigen::Vector3f>& points_W,
@@ -656,7 +658,7 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     const int backward_rounds = overlapped ? 0 : config_.backward_verification_rounds;
     const Eigen::Isometry3d X = w.u.X_new_old;
     std::vector<std::size_t> others;  // indices into motions
-    for (std::size_t m = 0; m < motions.size(); ++m)
+    for (std::size_t m = 0; backward_rounds > 0 && m < motions.size(); ++m)
       if (!sameMotion(motions[m], X, tracks_[k].points)) others.push_back(m);
     std::unordered_set<int> taken(w.confirmed_scene.begin(), w.confirmed_scene.end());
     std::vector<int> seeds = w.confirmed_scene;
@@ -703,8 +705,10 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     why << "moved " << w.u.translation_m << " m, " << w.u.rotation_deg << " deg"
         << (w.u.from_previous_motion ? " (motion of a larger hypothesis)" : "")
         << (w.u.from_old_pose ? " (ICP from the old pose)" : "") << "; " << w.u.num_confirmed
-        << " confirmed (" << w.u.num_confirmed_backward
-        << " of them candidates the push verified), " << w.u.num_candidates << " candidates";
+        << " confirmed";
+    if (w.u.num_confirmed_backward > 0)
+      why << " (" << w.u.num_confirmed_backward << " of them candidates the push verified)";
+    why << ", " << w.u.num_candidates << " candidates";
     w.u.reason = why.str();
     refine_ms += msSince(f0);
   }

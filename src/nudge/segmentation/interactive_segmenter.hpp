@@ -291,7 +291,7 @@ class InteractiveSegmenter {
   CameraModel background_camera_;
   Eigen::Isometry3d background_X_WC_ = Eigen::Isometry3d::Identity();
   /// The last background frame added (a deep copy): the scene before the push, for the
-  /// backward verification of candidates.
+  /// backward verification of candidates; kept only when that is on.
   RgbdFrame last_background_;
 };
 
