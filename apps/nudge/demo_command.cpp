@@ -190,7 +190,8 @@ void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint
     page.endSection();
   }
 
-  if (r.completion.status == CompletionStatus::kCompleted) {
+  if (r.completion.status == CompletionStatus::kCompleted && r.stage(robot::PipelineStage::kComplete) &&
+      !ep.pushes.empty()) {
     page.beginSection("Symmetry-based shape completion (ch. 4) and mesh (§4.3)");
     const RgbdFrame& last = ep.pushes.back().after;
     page.paragraph(r.stage(robot::PipelineStage::kComplete)->message);
@@ -205,7 +206,7 @@ void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint
     page.endSection();
   }
 
-  if (r.plan.status == grasp::GraspPlanStatus::kPlanned) {
+  if (r.plan.status == grasp::GraspPlanStatus::kPlanned && r.stage(robot::PipelineStage::kPlan)) {
     page.beginSection("Grasp plan");
     page.paragraph(r.stage(robot::PipelineStage::kPlan)->message);
     page.image(robot::drawGraspPlan(r.grasp_frame, r.gripper,

@@ -283,6 +283,10 @@ TEST(SymmetryCompletion, BadInputGivesAStatusOrAnError) {
   CompletionInput few = scene.input;
   PointCloud& cloud = few.views[0].object_W;
   cloud = cloud.subset(std::vector<int>{0, 1, 2, 3, 4, 5, 6, 7, 8, 9});
+  // A result no completion filled in says so (the demo's report once drew a pipeline attempt that
+  // ended in the segmentation as a completed shape, reading a stage that never ran).
+  EXPECT_EQ(CompletionResult{}.status, CompletionStatus::kNotRun);
+  EXPECT_STREQ(toString(CompletionStatus::kNotRun), "not_run");
   CompletionResult r = completeShape(few);
   EXPECT_EQ(r.status, CompletionStatus::kTooFewPoints);
   EXPECT_NE(r.message.find("fewer than"), std::string::npos) << r.message;

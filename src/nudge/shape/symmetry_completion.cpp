@@ -83,6 +83,7 @@ const char* categoryName(PointCategory category) {
 
 const char* toString(CompletionStatus status) {
   switch (status) {
+    case CompletionStatus::kNotRun: return "not_run";
     case CompletionStatus::kCompleted: return "completed";
     case CompletionStatus::kTooFewPoints: return "too_few_points";
     case CompletionStatus::kNoSupportPlane: return "no_support_plane";

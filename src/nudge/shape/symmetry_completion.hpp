@@ -201,7 +201,8 @@ struct SymmetryPlane {
   double rating = 0.0;      ///< §4.1.4 rating, normalized by the number of points
 };
 
-enum class CompletionStatus { kCompleted, kTooFewPoints, kNoSupportPlane, kDegenerate };
+/// kNotRun: a result no completion has filled in (a pipeline attempt that ended before it).
+enum class CompletionStatus { kNotRun, kCompleted, kTooFewPoints, kNoSupportPlane, kDegenerate };
 const char* toString(CompletionStatus status);
 
 /// Milliseconds per step (the columns of Table 6.2).
@@ -214,7 +215,7 @@ struct CompletionTimings {
 
 /// Outcome of completeShape().
 struct CompletionResult {
-  CompletionStatus status = CompletionStatus::kCompleted;
+  CompletionStatus status = CompletionStatus::kNotRun;
   std::string message;  ///< why it failed; empty when completed
   /// The completed shape in R: the original points first, then mirrored, sides, bottom.
   std::vector<Eigen::Vector3f> points_R;
