@@ -194,11 +194,13 @@ class GraspInWorldTest : public ::testing::Test {
  protected:
   // The tests set the error in the grasp pose itself, unless they build a world with one.
   void SetUp() override { build(0.0, 0.0); }
-  void build(double calibration_error_m, double calibration_error_deg) {
+  void build(double calibration_error_m, double calibration_error_deg,
+             const std::vector<std::string>& others = {}) {
     sim::SceneConfig c;
     c.seed = 3;
     c.objects_dir = test::ycbDir();
     c.object_ids = {"005_tomato_soup_can"};
+    c.object_ids.insert(c.object_ids.end(), others.begin(), others.end());
     c.layout = sim::Layout::kSpread;
     c.calibration_error_m = calibration_error_m;
     c.calibration_error_deg = calibration_error_deg;
@@ -245,6 +247,61 @@ TEST_F(GraspInWorldTest, RightPoseHoldsWithoutCorrection) {
   EXPECT_NEAR(r.held_width_m, 0.067, 0.006);  // the can's diameter
   EXPECT_GT(liftedBy(), 0.08);
   EXPECT_GT(r.frames, 30);
+}
+
+/// The can's mesh vertices where `object` stands now, in W.
+std::vector<Eigen::Vector3f> verticesW(const sim::GroundTruthObject& object) {
+  std::vector<Eigen::Vector3f> points;
+  for (const Eigen::Vector3d& v : readObj(object.asset.visual).vertices)
+    points.push_back((object.X_WO * v).cast<float>());
+  return points;
+}
+
+// The lift check's evidence on the can's own points: after a lift that held it, most of the
+// points that tell the two places apart are where the hand took them; a frame of the can still
+// standing, tested for a 10 cm lift, says it stayed.
+TEST_F(GraspInWorldTest, LiftCheckTellsARisenObjectFromOneThatStayed) {
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  const std::vector<Eigen::Vector3f> can = verticesW(can_);
+  robot.lookAt(centre_);
+  robot.wait(2.0);
+  const LiftEvidence stayed = checkLift(camera.capture(), can, {0, 0, 0.10}, 0.01, 0.02, 0.015);
+  EXPECT_GT(stayed.stayed, 50);
+  EXPECT_GT(stayed.stayedShare(), 0.9);
+
+  GraspTarget t = target(0.0);
+  t.object_W = can;
+  const GraspExecutionResult r = executeGrasp(robot, camera, world_->handGeometry(), t);
+  ASSERT_EQ(r.outcome, GraspExecutionResult::Outcome::kHeld) << r.message;
+  EXPECT_GT(liftedBy(), 0.08);
+  EXPECT_GT(r.lift_rose_points, 50);
+  EXPECT_LT(r.lift_stayed_points, 0.1 * r.lift_rose_points);
+  EXPECT_NE(r.message.find("lift check"), std::string::npos);
+  EXPECT_EQ(checkLift(RgbdFrame{}, can, {0, 0, 0.1}, 0.01, 0.02, 0.015).stayedShare(), -1.0);
+}
+
+// Jaws that hold something the planned points do not follow: the grasp closes on the soup can,
+// but the points it was planned on are the master chef can's beside it, which stays on the
+// table. The lift check finds them where they were, the hand sets the soup can down and lets go.
+TEST_F(GraspInWorldTest, AnObjectThatDidNotRiseWithTheHandIsSetDownAndReported) {
+  build(0.0, 0.0, {"002_master_chef_can"});
+  ASSERT_EQ(world_->objects()[0].asset.id, "005_tomato_soup_can");
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  GraspTarget t = target(0.0);
+  t.object_W = verticesW(world_->objects()[1]);
+  const GraspExecutionResult r = executeGrasp(robot, camera, world_->handGeometry(), t);
+  EXPECT_EQ(r.outcome, GraspExecutionResult::Outcome::kNotLifted) << r.message;
+  EXPECT_GT(r.lift_stayed_points, 20);
+  EXPECT_NE(r.message.find("did not rise"), std::string::npos);
+  EXPECT_LT(std::abs(liftedBy()), 0.01);  // back on the table
+  EXPECT_GT(world_->gripperWidth(), 0.08);  // let go
+  GraspExecutorConfig off;
+  off.verify_lift = false;
+  EXPECT_TRUE(off.validate().empty());
+  off.lift_max_stayed_share = 1.0;
+  EXPECT_NE(off.validate().find("lift_max_stayed_share"), std::string::npos);
 }
 
 // A 1.5 cm / 2 deg calibration error and an approach that meets nothing: with the tracked

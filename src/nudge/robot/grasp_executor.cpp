@@ -100,6 +100,7 @@ const char* toString(GraspExecutionResult::Outcome outcome) {
     case GraspExecutionResult::Outcome::kDropped: return "dropped";
     case GraspExecutionResult::Outcome::kGaveUp: return "gave_up";
     case GraspExecutionResult::Outcome::kObjectLost: return "object_lost";
+    case GraspExecutionResult::Outcome::kNotLifted: return "not_lifted";
   }
   return "?";
 }
@@ -250,6 +251,37 @@ double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector
   return seen > 0 ? static_cast<double>(contradicted) / seen : -1.0;
 }
 
+LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f>& object_W,
+                       const Eigen::Vector3d& lift_W, double fit_m, double gone_m,
+                       double support_band_m) {
+  LiftEvidence e;
+  if (object_W.empty() || after.depth_m.empty() || after.depth_m.type() != CV_32FC1) return e;
+  float lowest = object_W.front().z();
+  for (const Eigen::Vector3f& p : object_W) lowest = std::min(lowest, p.z());
+  const Eigen::Isometry3d X_CW = after.X_WC.inverse();
+  enum class Seen { kFits, kGone, kNoEvidence };
+  const auto test = [&](const Eigen::Vector3d& p_W) {
+    const Eigen::Vector3d p_C = X_CW * p_W;
+    const auto uv = after.camera.project(p_C);
+    if (!uv) return Seen::kNoEvidence;
+    const int u = static_cast<int>(std::lround(uv->x())), v = static_cast<int>(std::lround(uv->y()));
+    if (u < 0 || v < 0 || u >= after.depth_m.cols || v >= after.depth_m.rows) return Seen::kNoEvidence;
+    const double z = after.depth_m.at<float>(v, u);
+    if (!(z > 0.0)) return Seen::kNoEvidence;
+    if (std::abs(z - p_C.z()) <= fit_m) return Seen::kFits;
+    return z > p_C.z() + gone_m ? Seen::kGone : Seen::kNoEvidence;
+  };
+  for (const Eigen::Vector3f& p : object_W) {
+    if (p.z() < lowest + support_band_m) continue;
+    const Seen where_it_was = test(p.cast<double>());
+    if (where_it_was == Seen::kNoEvidence) continue;
+    const Seen where_lifted = test(p.cast<double>() + lift_W);
+    if (where_it_was == Seen::kFits && where_lifted == Seen::kGone) ++e.stayed;
+    if (where_it_was == Seen::kGone && where_lifted == Seen::kFits) ++e.rose;
+  }
+  return e;
+}
+
 Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses) {
   Eigen::Isometry3d mean = Eigen::Isometry3d::Identity();
   if (poses.empty()) return mean;
@@ -296,6 +328,14 @@ std::string GraspExecutorConfig::validate() const {
   if (!nonNegative(hold_s)) return fault(t, "hold_s", hold_s, ">= 0 and finite");
   if (!nonNegative(min_held_width_m))
     return fault(t, "min_held_width_m", min_held_width_m, ">= 0 and finite");
+  if (!positive(lift_fit_m)) return fault(t, "lift_fit_m", lift_fit_m, "> 0 and finite");
+  if (!(lift_gone_m >= lift_fit_m && std::isfinite(lift_gone_m)))
+    return fault(t, "lift_gone_m", lift_gone_m, ">= lift_fit_m and finite");
+  if (!nonNegative(lift_support_band_m))
+    return fault(t, "lift_support_band_m", lift_support_band_m, ">= 0 and finite");
+  if (!(lift_max_stayed_share >= 0 && lift_max_stayed_share < 1))
+    return fault(t, "lift_max_stayed_share", lift_max_stayed_share, "in [0, 1)");
+  if (!(lift_min_points >= 1)) return fault(t, "lift_min_points", lift_min_points, ">= 1");
   if (!positive(object_gone_m)) return fault(t, "object_gone_m", object_gone_m, "> 0 and finite");
   if (!(object_lost_share > 0 && object_lost_share <= 1))
     return fault(t, "object_lost_share", object_lost_share, "in (0, 1]");
@@ -529,14 +569,33 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   if (result.closed_width_m <= config.min_held_width_m)
     return abandon(GraspExecutionResult::Outcome::kClosedOnNothing,
                    "the jaws closed on nothing (" + mm(result.closed_width_m) + ")");
+  const Eigen::Isometry3d closed_at = robot.sense().X_WG;
   Eigen::Isometry3d lifted = X_WG;
   lifted.translation().z() += config.lift_m;
   move(lifted, config.lift_speed_m_per_s, std::numeric_limits<double>::infinity());
   robot.wait(config.hold_s);
-  result.held_width_m = robot.sense().gripper_width_m;
+  const Proprioception after_hold = robot.sense();
+  result.held_width_m = after_hold.gripper_width_m;
   if (result.held_width_m <= config.min_held_width_m)
     return abandon(GraspExecutionResult::Outcome::kDropped,
                    "the object slipped out during the lift (" + mm(result.held_width_m) + ")");
+  // The lift check: did the object rise with the hand?
+  if (config.verify_lift && config.vision && !target.object_W.empty()) {
+    const Eigen::Vector3d lift_W = after_hold.X_WG.translation() - closed_at.translation();
+    const LiftEvidence e = checkLift(camera.capture(), target.object_W, lift_W, config.lift_fit_m,
+                                     config.lift_gone_m, config.lift_support_band_m);
+    result.lift_stayed_points = e.stayed;
+    result.lift_rose_points = e.rose;
+    if (e.stayed + e.rose >= config.lift_min_points && e.stayedShare() > config.lift_max_stayed_share) {
+      // Set it down where it was before letting go (force-limited: its low end is on the table).
+      move(closed_at, config.lift_speed_m_per_s, config.transit_max_force_N);
+      std::ostringstream os;
+      os << "held at " << mm(result.held_width_m) << ", but the object did not rise with the hand: "
+         << e.stayed << " of " << e.stayed + e.rose
+         << " points that tell stayed from lifted stayed where they were; set down";
+      return abandon(GraspExecutionResult::Outcome::kNotLifted, os.str());
+    }
+  }
   result.outcome = GraspExecutionResult::Outcome::kHeld;
   std::ostringstream os;
   os << "held at " << mm(result.held_width_m) << " after " << result.corrections
@@ -544,6 +603,9 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   if (result.close_correction_frames > 0)
     os << "; before closing, the tracker moved the hand "
        << mm(result.close_correction.translation().norm()) << " onto the grasp";
+  if (result.lift_stayed_points >= 0)
+    os << "; lift check: " << result.lift_rose_points << " points rose, " << result.lift_stayed_points
+       << " stayed";
   result.message = os.str();
   return result;
 }

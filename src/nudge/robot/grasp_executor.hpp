@@ -183,6 +183,26 @@ struct GraspExecutorConfig {
   double hold_s = 2.0;
   /// The jaws closed on nothing (or lost the object) when their opening is at most this [m].
   double min_held_width_m = 0.004;
+  /// (Beyond the thesis) The lift check: jaws that stay apart do not prove that the object rose
+  /// with the hand -- they may hold an object a neighbour pins down, or a corner that turns
+  /// while the rest stays on the table. After the hold, a frame is compared with the object's
+  /// points (GraspTarget::object_W) where they were and where the hand's lift took them
+  /// (checkLift()); when more than lift_max_stayed_share of the points that tell the two apart
+  /// stayed, the hand sets the object down, opens and backs off: kNotLifted. Needs vision and the
+  /// object's points; with fewer than lift_min_points decisive points the jaws decide. Limit: an
+  /// object that swings about the closing axis still counts as lifted, since its points near the
+  /// jaws rose -- YCB heap 3's lying sugar box, gripped at one end, hung from the jaws with its
+  /// centre 2.7 cm higher (9 of 497 decisive points stayed), heap 5's bleach bottle 4.5 cm (43 of
+  /// 414); the ground truth calls both not lifted (eval pipeline: rise >= half the lift).
+  /// 0.5: most of the evidence says the object stayed.
+  bool verify_lift = true;
+  double lift_fit_m = 0.01;   ///< a point fits the surface seen within this along the view [m]
+  double lift_gone_m = 0.02;  ///< a point is gone when the surface seen lies this far behind [m]
+  /// Points this close above the object's lowest point are not used: where the object stood,
+  /// the support is there whether or not it rose [m].
+  double lift_support_band_m = 0.015;
+  double lift_max_stayed_share = 0.5;
+  int lift_min_points = 20;
   /// How far the true hand may be from where proprioception puts it [m] (calibration and
   /// kinematic error): widens GraspTarget::first_contact_m. 3 cm: above the 2 cm of the forced
   /// evaluation and the 1 cm of the default world.
@@ -262,6 +282,7 @@ struct GraspExecutionResult {
     kDropped,         ///< closed on something, but lost it during the lift or hold
     kGaveUp,          ///< max_corrections reached, or a transit move was blocked
     kObjectLost,      ///< after a collision the object is no longer where it was planned
+    kNotLifted,       ///< held, but the object did not rise with the hand (the lift check)
   };
   Outcome outcome = Outcome::kGaveUp;
   int corrections = 0;                       ///< corrective reactions executed
@@ -269,6 +290,9 @@ struct GraspExecutionResult {
   Eigen::Isometry3d X_WG_final = Eigen::Isometry3d::Identity();  ///< corrected grasp pose
   double closed_width_m = 0;  ///< jaw opening after closing
   double held_width_m = 0;    ///< jaw opening after the hold
+  /// The lift check (GraspExecutorConfig::verify_lift): points that stayed / rose; -1 if the
+  /// check did not run.
+  int lift_stayed_points = -1, lift_rose_points = -1;
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
   int unconfirmed = 0;        ///< visual detections not confirmed by the next frame(s)
@@ -280,7 +304,6 @@ struct GraspExecutionResult {
   std::string message;        ///< what happened, one line
   bool held() const { return outcome == Outcome::kHeld; }
 };
-/// "held", "closed_on_nothing", "dropped", "gave_up", "object_lost".
 /// Share of `object_W` (points in view with valid depth) that `frame` contradicts: the surface
 /// seen at their pixel lies more than gone_m behind them. -1 if none is in view.
 double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector3f>& object_W,
@@ -289,7 +312,23 @@ double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector
 /// The mean of rigid transforms (translations averaged, rotations by the normalized sum of
 /// same-hemisphere quaternions); identity for none.
 Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses);
+/// "held", "closed_on_nothing", "dropped", "gave_up", "object_lost", "not_lifted".
 const char* toString(GraspExecutionResult::Outcome outcome);
+
+/// The lift check's evidence (GraspExecutorConfig::verify_lift) for an object whose points were
+/// at `object_W` before a lift that moved the hand by `lift_W`: each point not within
+/// support_band_m of the lowest one is tested in `after` at both places -- it fits where the
+/// surface seen at its pixel lies within fit_m of it along the view, is gone where that surface
+/// lies more than gone_m behind it (in front: occluded, no evidence). A point stayed when it
+/// fits where it was and is gone where the lift took it, rose for the converse.
+struct LiftEvidence {
+  int stayed = 0, rose = 0;
+  /// stayed / (stayed + rose); -1 when no point tells the two apart.
+  double stayedShare() const { return stayed + rose > 0 ? static_cast<double>(stayed) / (stayed + rose) : -1.0; }
+};
+LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f>& object_W,
+                       const Eigen::Vector3d& lift_W, double fit_m, double gone_m,
+                       double support_band_m);
 
 /// Executes `target` (header comment). The hand is left lifted and holding on success; on every
 /// other outcome the jaws are opened and the hand raised from the object. Every loop is bounded
