@@ -149,6 +149,22 @@ TEST(DistinctGrasps, ApproachClosingAxisOrCentreApart) {
 
 // A heap of 8 YCB objects: pushed, segmented, completed, planned on, grasped and lifted by the
 // robot; the truth confirms each stage of the attempt that lifted.
+// The overview the head turns back to before each further object: on the optical axis at the
+// median depth around the principal point, in W.
+TEST(LookPoint, OnTheOpticalAxisAtTheMedianDepthAroundTheCentre) {
+  RgbdFrame f = flatFrame(0.9);
+  f.X_WC.linear() = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+  f.X_WC.translation() = Eigen::Vector3d(-0.4, 0.1, 1.3);
+  f.depth_m.at<float>(24, 32) = 5.0f;  // one outlier the median ignores
+  f.depth_m.at<float>(23, 31) = 0.0f;  // and an invalid pixel
+  const std::optional<Eigen::Vector3d> p = robot::lookPoint(f, 3);
+  ASSERT_TRUE(p.has_value());
+  EXPECT_TRUE(p->isApprox(f.X_WC * Eigen::Vector3d(0, 0, 0.9), 1e-6)) << p->transpose();
+  RgbdFrame no_depth = flatFrame(0.0);
+  EXPECT_FALSE(robot::lookPoint(no_depth).has_value());
+  EXPECT_FALSE(robot::lookPoint(RgbdFrame{}).has_value());
+}
+
 TEST(RunPipeline, SegmentsCompletesGraspsAndLiftsAnObjectFromAYcbHeap) {
   sim::SceneConfig scene;
   scene.seed = 1;

@@ -400,8 +400,9 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
   }
 
   // 6. The reactive grasp and the lift; after a grasp that never held the object (corrected
-  // until the executor gave up, or closed beside it), the next candidate that differs from every
-  // one tried (PipelineConfig::max_grasp_candidates).
+  // until the executor gave up, or closed beside it) or did not lift it (the lift check set it
+  // down), the next candidate that differs from every one tried
+  // (PipelineConfig::max_grasp_candidates).
   t0 = Clock::now();
   std::vector<const grasp::GraspCandidate*> tried;
   std::string earlier;
@@ -417,7 +418,9 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
     const GraspTarget target = GraspTarget::fromCandidate(c, out.grasp_input.object_W.points_W, out.gripper);
     out.grasp = executeGrasp(robot, camera, hand, target, config.executor, config.monitor);
     using Outcome = GraspExecutionResult::Outcome;
-    if (out.grasp.outcome != Outcome::kGaveUp && out.grasp.outcome != Outcome::kClosedOnNothing) break;
+    if (out.grasp.outcome != Outcome::kGaveUp && out.grasp.outcome != Outcome::kClosedOnNothing &&
+        out.grasp.outcome != Outcome::kNotLifted)
+      break;
   }
   out.grasp_candidates_tried = static_cast<int>(tried.size());
   out.lift_frame = camera.capture();
@@ -439,6 +442,21 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
 
 }  // namespace
 
+std::optional<Eigen::Vector3d> lookPoint(const RgbdFrame& frame, int half_window_px) {
+  if (frame.depth_m.empty() || frame.depth_m.type() != CV_32FC1) return std::nullopt;
+  const int u0 = static_cast<int>(std::lround(frame.camera.cx));
+  const int v0 = static_cast<int>(std::lround(frame.camera.cy));
+  std::vector<float> depths;
+  for (int v = std::max(0, v0 - half_window_px); v <= std::min(frame.depth_m.rows - 1, v0 + half_window_px); ++v)
+    for (int u = std::max(0, u0 - half_window_px); u <= std::min(frame.depth_m.cols - 1, u0 + half_window_px); ++u) {
+      const float z = frame.depth_m.at<float>(v, u);
+      if (z > 0.0f && std::isfinite(z)) depths.push_back(z);
+    }
+  if (depths.empty()) return std::nullopt;
+  std::nth_element(depths.begin(), depths.begin() + depths.size() / 2, depths.end());
+  return frame.X_WC * Eigen::Vector3d(0.0, 0.0, depths[depths.size() / 2]);
+}
+
 bool distinctGrasps(const grasp::GraspCandidate& a, const grasp::GraspCandidate& b, double angle_deg,
                     double distance_m) {
   const double cos_max = std::cos(angle_deg * M_PI / 180.0);
@@ -454,7 +472,16 @@ PipelineResult runPipeline(Robot& robot, Camera& camera, const HandGeometry& han
   if (const std::string e = config.validate(); !e.empty()) NUDGE_FAIL("PipelineConfig: ", e);
   PipelineResult out;
   EpisodeConfig episode = config.episode;
+  // Where the head looked at the start (the first episode's first frame): the heap. The grasp
+  // turns it to the object; the next object's hypotheses need the overview again.
+  std::optional<Eigen::Vector3d> overview;
   for (int k = 0; k < config.max_objects; ++k) {
+    if (k == 1) overview = lookPoint(out.attempts.front().episode.initial_frame);
+    if (k > 0 && overview) {
+      robot.park();
+      robot.lookAt(*overview);
+      robot.wait(config.look_settle_s);
+    }
     out.attempts.push_back(
         runAttempt(robot, camera, hand, config, episode, push_observer, stage_observer, k));
     const ObjectAttempt& a = out.attempts.back();

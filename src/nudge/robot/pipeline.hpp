@@ -12,7 +12,8 @@
 //      correcting until the grasp succeeds, then the lift.
 // Every stage reports its wall time; a stage that fails ends the object's attempt with the reason
 // (never a throw for what the robot or perception found), and the pipeline starts again on
-// another object of the scene, up to PipelineConfig::max_objects.
+// another object of the scene, up to PipelineConfig::max_objects, with the head turned back to
+// the view of the heap it started with (lookPoint()).
 
 #include <Eigen/Geometry>
 #include <functional>
@@ -111,7 +112,7 @@ struct PipelineConfig {
   CollisionMonitorConfig monitor;
   /// Grasp candidates executed at most: when the executor gives up (max_corrections reached)
   /// or closes the jaws beside the object, the hand has touched the object at most with its stop
-  /// force, and the next planned candidate that differs from every one tried (approach or
+  /// force (after kNotLifted the hand set it down where it stood), and the next planned candidate that differs from every one tried (approach or
   /// closing axis more than distinct_grasp_angle_deg apart, or centre more than
   /// distinct_grasp_distance_m) is executed. Of 74 attempts on 30 YCB heaps at 0840f8c, 17 gave
   /// up after 5 corrections (mostly real contacts of a pad with a rim 1 cm wider than the
@@ -190,6 +191,13 @@ ObjectModel objectModelFromEpisode(const EpisodeResult& episode, const std::stri
 /// distance_m (PipelineConfig::max_grasp_candidates).
 bool distinctGrasps(const grasp::GraspCandidate& a, const grasp::GraspCandidate& b, double angle_deg,
                     double distance_m);
+
+/// The point the camera of `frame` looks at: on its optical axis at the median depth of the
+/// (2 half_window_px + 1)^2 pixels around the principal point; nullopt without valid depth there.
+/// runPipeline() turns the head back to it, the overview of the first frame, before each object
+/// after the first (the grasp turned the head to the last one: YCB heap 9's third object found
+/// no hypothesis in a close view of two fallen boxes).
+std::optional<Eigen::Vector3d> lookPoint(const RgbdFrame& frame, int half_window_px = 10);
 
 /// Runs the pipeline (header comment) with `robot` and `camera`; `hand` is the robot's hand.
 /// Throws nudge::Error only for an invalid config.
