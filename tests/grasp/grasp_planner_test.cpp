@@ -485,6 +485,43 @@ TEST(GraspPlanner, AHeavyBarIsNotGrippedFarFromItsCentre) {
   EXPECT_NE(weak.validate().find("grip_force_n"), std::string::npos);
 }
 
+// 4b. A lying gelatin box (8.9 x 7.3 x 2.8 cm) whose points carry a layer down to 1.5 cm under
+// the table, as fused views a centimetre off leave one: those points are dropped, so the box's
+// volume, centre of mass and grasps are those of the box alone (closed form); taken at face
+// value, the layer adds half the box's mass and pulls its centre down.
+TEST(GraspPlanner, ObjectPointsBelowTheSupportAreDropped) {
+  const Eigen::Vector3d size(0.089, 0.073, 0.028);
+  const Eigen::Vector3d c(0.55, 0.02, kTableZ + 0.5 * size.z());
+  GraspInput in;
+  addBox(in.object_W, c, 0.3, size, 0.003);
+  PointCloud layer;
+  addBox(layer, {c.x(), c.y(), kTableZ - 0.011}, 0.3, {size.x(), size.y(), 0.008}, 0.003);
+  for (int i = 0; i < static_cast<int>(layer.size()); ++i)
+    in.object_W.push_back(layer.points_W[static_cast<std::size_t>(i)],
+                          layer.normals_W[static_cast<std::size_t>(i)], Rgb8::Zero(),
+                          PointCloud::noPixel());
+  addTable(in.scene_W, 0.55, 0.02, 0.25);
+  in.support_W = table();
+  const GripperModel gripper;
+  const GraspPlan plan = planGrasps(in, gripper);
+  ASSERT_EQ(plan.status, GraspPlanStatus::kPlanned) << plan.message;
+  EXPECT_GT(plan.num_object_below_support, 300);
+  EXPECT_NE(plan.message.find("below the support dropped"), std::string::npos) << plan.message;
+  EXPECT_NEAR(plan.estimated_mass_kg, 1000.0 * size.prod(), 0.1 * 1000.0 * size.prod());
+  EXPECT_LE((plan.estimated_com_W - c).norm(), 0.006);
+  for (const GraspCandidate& g : plan.candidates)
+    EXPECT_GE(gripperPlaneDistance(gripper, g.X_WG, g.width_m, 0.1, table()), 0.005);
+
+  GraspPlannerConfig keep_all;
+  keep_all.object_below_support_m = 1.0;
+  const GraspPlan through = planGrasps(in, gripper, keep_all);
+  EXPECT_EQ(through.num_object_below_support, 0);
+  EXPECT_GT(through.estimated_mass_kg, 1.4 * 1000.0 * size.prod());
+  EXPECT_LT(through.estimated_com_W.z(), c.z() - 0.005);
+  keep_all.object_below_support_m = -0.01;
+  EXPECT_NE(keep_all.validate().find("object_below_support_m"), std::string::npos);
+}
+
 // 5. The collision model against points just inside and just outside its parts.
 TEST(GraspPlanner, GripperCollisionModelMatchesItsBoxes) {
   const GripperModel g;

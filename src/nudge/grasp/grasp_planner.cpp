@@ -419,6 +419,8 @@ std::string GraspPlannerConfig::validate() const {
   check(fin(max_azimuth_from_robot_deg) && max_azimuth_from_robot_deg >= 0 &&
             max_azimuth_from_robot_deg <= 180,
         "max_azimuth_from_robot_deg", max_azimuth_from_robot_deg, "must be in [0, 180]");
+  check(fin(object_below_support_m) && object_below_support_m >= 0, "object_below_support_m",
+        object_below_support_m, "must be finite and >= 0");
   check(fin(object_voxel_m) && object_voxel_m >= 0, "object_voxel_m", object_voxel_m,
         "must be finite and >= 0");
   check(fin(scene_voxel_m) && scene_voxel_m >= 0, "scene_voxel_m", scene_voxel_m,
@@ -530,7 +532,20 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   std::vector<Eigen::Vector3f> obj;
   std::vector<Eigen::Vector3f> obj_n;
   {
-    const std::vector<int> keep = thinIndices(input.object_W.points_W, config.object_voxel_m);
+    std::vector<int> keep = thinIndices(input.object_W.points_W, config.object_voxel_m);
+    if (input.support_W) {
+      // GraspPlannerConfig::object_below_support_m: nothing of the object reaches through its
+      // support.
+      const std::size_t before = keep.size();
+      keep.erase(std::remove_if(keep.begin(), keep.end(),
+                                [&](int i) {
+                                  const Eigen::Vector3d p =
+                                      input.object_W.points_W[static_cast<std::size_t>(i)].cast<double>();
+                                  return input.support_W->signedDistance(p) < -config.object_below_support_m;
+                                }),
+                 keep.end());
+      plan.num_object_below_support = static_cast<int>(before - keep.size());
+    }
     obj.reserve(keep.size());
     for (const int i : keep) obj.push_back(input.object_W.points_W[static_cast<std::size_t>(i)]);
     if (static_cast<int>(obj.size()) < config.min_object_points) {
@@ -908,6 +923,8 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
        << plan.num_evaluated << " evaluated (" << plan.num_not_antipodal << " not antipodal, "
        << plan.num_too_wide << " too wide, " << plan.num_unreachable << " unreachable, "
        << plan.num_not_holding << " not holding, " << plan.num_colliding << " colliding)";
+    if (plan.num_object_below_support > 0)
+      os << "; " << plan.num_object_below_support << " object points below the support dropped";
     return finish(GraspPlanStatus::kPlanned, os.str());
   }
   if (plan.num_evaluated == 0) {
@@ -939,6 +956,8 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
        << " with the scene, " << hit_plane << " with the support plane, " << hit_object
        << " with the object on the approach)";
   }
+  if (plan.num_object_below_support > 0)
+    os << "; " << plan.num_object_below_support << " object points below the support dropped";
   return finish(GraspPlanStatus::kNoCandidate, os.str());
 }
 

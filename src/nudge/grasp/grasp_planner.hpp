@@ -10,7 +10,8 @@
 //
 // Algorithm (planGrasps):
 // 1. Input: the object is thinned on an object_voxel_m grid (one input point per cell, so contact
-//    widths stay exact); its normals are used if given, estimated by k-NN PCA otherwise (their
+//    widths stay exact), without its points more than object_below_support_m below the support
+//    plane; its normals are used if given, estimated by k-NN PCA otherwise (their
 //    sign is irrelevant: only |n . y_G| is used). Scene points within collision_margin_m of the
 //    support plane are dropped (the plane itself is tested exactly), as are scene points within
 //    2 object_voxel_m of the object (the caller may pass the whole cloud) and scene points out of
@@ -213,6 +214,12 @@ struct GraspPlannerConfig {
   /// 1 cm positions) and scene thinning (5 mm: the collision margin).
   double object_voxel_m = 0.003;
   double scene_voxel_m = 0.005;
+  /// Object points (after thinning) more than this below the support plane are dropped before
+  /// planning: nothing of the object reaches through the surface it stands on, so they are the
+  /// segmentation's or the fused views' errors (a layer of 1-2 cm under the lying pitcher of YCB
+  /// heap 21: 651 points), and they inflate the hold rule's mass and pull its centre of mass
+  /// down. 5 mm: the collision margin (the plane itself is known to a few millimetres).
+  double object_below_support_m = 0.005;
   /// Neighbours for estimating missing normals (k-NN PCA, geometry/normals.hpp).
   int normal_k = 16;
   /// Fewer valid object points (after thinning) give kBadInput.
@@ -282,6 +289,7 @@ struct GraspPlan {
   Eigen::Vector3d estimated_com_W = Eigen::Vector3d::Zero();
   int num_accepted = 0;  ///< passed every test (before max_candidates and duplicates)
   int num_object_points = 0, num_scene_points = 0;  ///< after thinning and filtering
+  int num_object_below_support = 0;  ///< thinned object points dropped below the support plane
   double ms = 0;                                    ///< wall time of planGrasps
   /// The first candidate; throws nudge::Error if there is none.
   const GraspCandidate& best() const;
