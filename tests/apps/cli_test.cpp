@@ -9,6 +9,7 @@
 
 #include "support/cli_runner.hpp"
 #include "support/shared_paths.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -40,7 +41,8 @@ TEST(Cli, UsageErrorsExitWithTwo) {
 }
 
 TEST(Cli, RuntimeErrorsPrintOneLineNamingTheCulprit) {
-  const fs::path out = fs::temp_directory_path() / ("nudge-cli-" + std::to_string(::getpid()));
+  const nudge::test::TempDir scratch("cli-errors");
+  const fs::path out = scratch.path() / "out";
   struct Case {
     std::string args, needle;
   };

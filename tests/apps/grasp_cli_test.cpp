@@ -12,6 +12,7 @@
 #include <unistd.h>
 
 #include "support/cli_runner.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -21,16 +22,9 @@ using nudge::test::runNudge;
 
 const std::string kYcb = std::string(NUDGE_SHARED_DIR) + "/assets/ycb";
 
-fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() /
-                     ("nudge-grasp-cli-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 TEST(EvalGraspCli, OneForcedTrialWritesConsistentFiguresAndLiftsTheCan) {
-  const fs::path d = tempDir("forced");
+  const nudge::test::TempDir scratch_d("grasp-cli-forced");
+  const fs::path& d = scratch_d.path();
   const fs::path file = d / "grasp.json";
   const auto r = runNudge("eval grasp --objects " + kYcb +
                           " --strategy translate --trials 1 --json " + file.string());
@@ -73,9 +67,10 @@ TEST(EvalGraspCli, OneForcedTrialWritesConsistentFiguresAndLiftsTheCan) {
 }
 
 TEST(EvalGraspCli, BadOptionsGiveOneErrorLine) {
-  const fs::path d = tempDir("bad");
+  const nudge::test::TempDir scratch_d("grasp-cli-bad");
+  const fs::path& d = scratch_d.path();
   std::ofstream(d / "plain-file") << "x";  // a file where the JSON's folder should be
-  for (const std::string args :
+  for (const std::string& args :
        {"eval grasp --strategy wiggle --json " + (d / "a.json").string(),
         "eval grasp --objects /nonexistent/set --trials 1 --json " + (d / "b.json").string(),
         "eval grasp --trials 0 --json " + (d / "c.json").string(),

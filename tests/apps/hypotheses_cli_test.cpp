@@ -13,6 +13,7 @@
 
 #include "support/cli_runner.hpp"
 #include "support/shared_paths.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -21,13 +22,6 @@ using nudge::test::CliRun;
 using nudge::test::errorLines;
 
 CliRun nudge(const std::string& args) { return nudge::test::runNudge(args); }
-
-fs::path tempDir(const std::string& tag) {
-  const fs::path d =
-      fs::temp_directory_path() / ("nudge-hyp-cli-" + tag + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  return d;
-}
 
 /// overlay.png has the frame's size and hypotheses.json the documented fields.
 void expectValidOutput(const fs::path& out, const std::string& frame_name) {
@@ -60,7 +54,8 @@ void expectValidOutput(const fs::path& out, const std::string& frame_name) {
 }
 
 TEST(HypothesesCli, RunsOnEveryRealFrameDirectory) {
-  const fs::path base = tempDir("real");
+  const nudge::test::TempDir scratch_base("hyp-cli-real");
+  const fs::path& base = scratch_base.path();
   for (const char* sample : {"ucn_demo", "pcl_milk_cartoon", "pcl_kinect_static"}) {
     const fs::path out = base / sample;
     const CliRun r = nudge("hypotheses --frame " + (nudge::test::realDir() / sample).string() +
@@ -69,11 +64,11 @@ TEST(HypothesesCli, RunsOnEveryRealFrameDirectory) {
     EXPECT_EQ(errorLines(r.out), 0) << r.out;
     expectValidOutput(out, "000000");  // a sequence defaults to its first frame
   }
-  fs::remove_all(base);
 }
 
 TEST(HypothesesCli, AllProcessesEveryFrameOfEveryRealSequence) {
-  const fs::path base = tempDir("all");
+  const nudge::test::TempDir scratch_base("hyp-cli-all");
+  const fs::path& base = scratch_base.path();
   int frames = 0;
   for (const char* sample : {"ucn_demo", "pcl_milk_cartoon", "pcl_kinect_static"}) {
     const fs::path dir = nudge::test::realDir() / sample;
@@ -95,11 +90,11 @@ TEST(HypothesesCli, AllProcessesEveryFrameOfEveryRealSequence) {
                            (base / "one").string());
   ASSERT_EQ(one.code, 0) << one.out;
   expectValidOutput(base / "one", "000004");
-  fs::remove_all(base);
 }
 
 TEST(HypothesesCli, BadFrameDirectoryExitsWithOneErrorLine) {
-  const fs::path base = tempDir("bad");
+  const nudge::test::TempDir scratch_base("hyp-cli-bad");
+  const fs::path& base = scratch_base.path();
   fs::create_directories(base / "broken");
   std::ofstream(base / "broken" / "color.png") << "not a png";
   std::ofstream(base / "broken" / "depth.png") << "not a png";
@@ -124,7 +119,6 @@ TEST(HypothesesCli, BadFrameDirectoryExitsWithOneErrorLine) {
     EXPECT_FALSE(fs::exists(base / "out" / "hypotheses.json"));
   }
   EXPECT_EQ(nudge("hypotheses --out " + (base / "out").string()).code, 2);  // --frame missing
-  fs::remove_all(base);
 }
 
 }  // namespace

@@ -22,6 +22,7 @@
 #include "nudge/recognition/object_model.hpp"
 #include "nudge/sim/world.hpp"
 #include "support/cli_runner.hpp"
+#include "support/temp_dir.hpp"
 
 namespace nudge {
 namespace {
@@ -31,14 +32,6 @@ using nlohmann::json;
 
 const fs::path kYcb = fs::path(NUDGE_SHARED_DIR) / "assets" / "ycb";
 
-fs::path tempDir(const std::string& tag) {
-  const fs::path d = fs::temp_directory_path() /
-                     ("nudge_recognition_cli_" + tag + "_" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 json readJson(const fs::path& f) {
   std::ifstream in(f);
   return json::parse(in);
@@ -47,7 +40,8 @@ json readJson(const fs::path& f) {
 /// A model of the cracker box from the ground truth of scene seed 7, a frame after it moved (with
 /// its true centroid there) and a frame of a scene without it.
 struct Data {
-  fs::path dir = tempDir("data");
+  nudge::test::TempDir scratch_dir{"recognition-cli-data"};
+  fs::path dir = scratch_dir.path();
   Eigen::Vector3d centroid_new_W = Eigen::Vector3d::Zero();
   Data() {
     sim::SceneConfig c;
@@ -90,7 +84,6 @@ struct Data {
     n.object_ids = {"005_tomato_soup_can", "021_bleach_cleanser", "006_mustard_bottle"};
     saveFrame(sim::World::create(n)->captureFrame(), dir / "without");
   }
-  ~Data() { fs::remove_all(dir); }
 };
 
 TEST(RecognitionCli, RecognizeFindsTheMovedObjectAndNotTheAbsentOne) {
@@ -133,7 +126,8 @@ TEST(RecognitionCli, RecognizeFindsTheMovedObjectAndNotTheAbsentOne) {
 }
 
 TEST(RecognitionCli, LearnWritesAModelThatReadsBack) {
-  const fs::path dir = tempDir("learn");
+  const nudge::test::TempDir scratch_dir("recognition-cli-learn");
+  const fs::path& dir = scratch_dir.path();
   const test::CliRun r = test::runNudge("learn --seed 3 --objects " + kYcb.string() +
                                         " --pushes 2 --out " + (dir / "m").string());
   ASSERT_EQ(r.code, 0) << r.out;
@@ -150,7 +144,8 @@ TEST(RecognitionCli, LearnWritesAModelThatReadsBack) {
 }
 
 TEST(RecognitionCli, EvalRecognitionWritesTheCurves) {
-  const fs::path dir = tempDir("eval");
+  const nudge::test::TempDir scratch_dir("recognition-cli-eval");
+  const fs::path& dir = scratch_dir.path();
   const test::CliRun r = test::runNudge(
       "eval recognition --objects " + kYcb.string() +
       " --ids 003_cracker_box --pushes 2 --positives 1 --negatives 1 --clutter 2 --json " +

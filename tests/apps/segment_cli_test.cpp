@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "nudge/geometry/point_cloud_io.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -55,14 +56,6 @@ std::vector<std::string> lines(const std::string& s) {
   std::istringstream in(s);
   for (std::string l; std::getline(in, l);) v.push_back(l);
   return v;
-}
-
-fs::path tempDir(const std::string& tag) {
-  const fs::path d =
-      fs::temp_directory_path() / ("nudge-seg-cli-" + tag + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
 }
 
 /// `nudge <args>`; stdout and stderr go through files in `scratch`.
@@ -281,7 +274,8 @@ void expectSegmentOutput(const CliResult& r, const fs::path& dir, int pushes) {
 }
 
 TEST(SegmentCli, WritesAConsistentEpisodeAndTheSameOneForTheSameSeed) {
-  const fs::path base = tempDir("episode");
+  const nudge::test::TempDir scratch_base("seg-cli-episode");
+  const fs::path& base = scratch_base.path();
   const fs::path a = base / "a", b = base / "b";
   const CliResult ra = nudge("segment --seed 1 --pushes 2 --out " + a.string(), base);
   ASSERT_EQ(ra.code, 0) << ra.out << ra.err;
@@ -308,7 +302,6 @@ TEST(SegmentCli, WritesAConsistentEpisodeAndTheSameOneForTheSameSeed) {
     }
   }
   EXPECT_GE(compared, 29);  // 4 top-level files + initial/ (3) + 2 x (before 3, after 3, 5 files)
-  fs::remove_all(base);
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -364,7 +357,8 @@ void expectEvalJson(const json& j, int pushes, bool lccp) {
 }
 
 TEST(EvalSegmentationCli, WritesTheFiguresWithAndWithoutLccp) {
-  const fs::path base = tempDir("eval");
+  const nudge::test::TempDir scratch_base("seg-cli-eval");
+  const fs::path& base = scratch_base.path();
   const std::string args = "eval segmentation --scenes 1 --seed 1 --pushes 2 --count 4 --json ";
   const CliResult r = nudge(args + (base / "seg.json").string(), base);
   ASSERT_EQ(r.code, 0) << r.out << r.err;
@@ -399,14 +393,14 @@ TEST(EvalSegmentationCli, WritesTheFiguresWithAndWithoutLccp) {
   // LCCP only reads the first frame: the interactive segmentation's figures do not change.
   EXPECT_EQ(with.at("pushes"), without.at("pushes"));
   EXPECT_EQ(with.at("per_scene")[0].at("f1"), without.at("per_scene")[0].at("f1"));
-  fs::remove_all(base);
 }
 
 // ---------------------------------------------------------------------------------------------
 // Bad input
 
 TEST(SegmentCli, MissingOrBrokenObjectSetIsNamedAndNothingIsWritten) {
-  const fs::path base = tempDir("objects");
+  const nudge::test::TempDir scratch_base("seg-cli-objects");
+  const fs::path& base = scratch_base.path();
   const fs::path out = base / "out";
   struct Case {
     std::string object_json, needle;
@@ -447,11 +441,11 @@ TEST(SegmentCli, MissingOrBrokenObjectSetIsNamedAndNothingIsWritten) {
   EXPECT_EQ(e.code, 1);
   expectOneErrorLine(e, "eval segmentation", "/nonexistent/set");
   EXPECT_FALSE(fs::exists(base / "e.json"));
-  fs::remove_all(base);
 }
 
 TEST(SegmentCli, UnwritableOutputIsNamed) {
-  const fs::path base = tempDir("out");
+  const nudge::test::TempDir scratch_base("seg-cli-out");
+  const fs::path& base = scratch_base.path();
   std::ofstream(base / "file") << "a regular file, not a directory\n";
   // A regular file as parent fails for root too (the tests may run as root, which ignores
   // permission bits); /proc refuses new directories to everyone.
@@ -466,11 +460,11 @@ TEST(SegmentCli, UnwritableOutputIsNamed) {
       base);
   EXPECT_EQ(e.code, 1);
   expectOneErrorLine(e, "eval segmentation", (base / "file").string());
-  fs::remove_all(base);
 }
 
 TEST(SegmentCli, UsageErrorsExitWithTwo) {
-  const fs::path base = tempDir("usage");
+  const nudge::test::TempDir scratch_base("seg-cli-usage");
+  const fs::path& base = scratch_base.path();
   struct Case {
     std::string args, needle;
   };
@@ -487,7 +481,6 @@ TEST(SegmentCli, UsageErrorsExitWithTwo) {
     expectOneErrorLine(r, "", c.needle);
     EXPECT_FALSE(fs::exists(base / "o"));
   }
-  fs::remove_all(base);
 }
 
 }  // namespace

@@ -30,6 +30,7 @@
 #include <vector>
 
 #include "nudge/geometry/point_cloud_io.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -53,14 +54,6 @@ std::vector<std::string> lines(const std::string& s) {
   std::istringstream in(s);
   for (std::string l; std::getline(in, l);) v.push_back(l);
   return v;
-}
-
-fs::path tempDir(const std::string& tag) {
-  const fs::path d =
-      fs::temp_directory_path() / ("nudge-rec-cli-" + tag + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
 }
 
 /// `nudge <args>`; stdout and stderr kept apart through files in `scratch`.
@@ -157,7 +150,8 @@ void expectSameSegmentation(const fs::path& live, const fs::path& offline, int p
 }
 
 TEST(SegmentRecordedCli, ARecordedLiveEpisodeAnalysedOfflineGivesTheLiveSegmentation) {
-  const fs::path base = tempDir("replay");
+  const nudge::test::TempDir scratch_base("rec-cli-replay");
+  const fs::path& base = scratch_base.path();
   const fs::path live = base / "live", rec = base / "rec", off = base / "off";
   const CliResult rl = nudge("segment --seed 1 --pushes 2 --out " + live.string() + " --record " +
                                  rec.string(),
@@ -251,7 +245,8 @@ void writeSmallRecording(const fs::path& dir) {
 }
 
 TEST(SegmentRecordedCli, BrokenRecordingsAreNamedAndNothingIsWritten) {
-  const fs::path base = tempDir("broken");
+  const nudge::test::TempDir scratch_base("rec-cli-broken");
+  const fs::path& base = scratch_base.path();
   const fs::path rec = base / "rec", out = base / "out";
   struct Case {
     std::string what;

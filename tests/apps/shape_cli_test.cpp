@@ -15,6 +15,7 @@
 #include "nudge/core/triangle_mesh.hpp"
 #include "nudge/geometry/point_cloud_io.hpp"
 #include "support/cli_runner.hpp"
+#include "support/temp_dir.hpp"
 
 namespace {
 namespace fs = std::filesystem;
@@ -22,18 +23,11 @@ using nlohmann::json;
 using nudge::test::errorLines;
 using nudge::test::runNudge;
 
-fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("nudge-shape-cli-" + name + "-" +
-                                                  std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
-
 const std::string kYcb = std::string(NUDGE_SHARED_DIR) + "/assets/ycb";
 
 TEST(EvalShapeCli, TwoYcbBoxesFromTheirMasksComeCloseToTheTrueMeshes) {
-  const fs::path d = tempDir("eval");
+  const nudge::test::TempDir scratch_d("shape-cli-eval");
+  const fs::path& d = scratch_d.path();
   const fs::path file = d / "shape.json";
   const auto r = runNudge("eval shape --objects " + kYcb +
                           " --ids 008_pudding_box,009_gelatin_box --json " + file.string());
@@ -70,7 +64,8 @@ TEST(EvalShapeCli, TwoYcbBoxesFromTheirMasksComeCloseToTheTrueMeshes) {
 }
 
 TEST(CompleteCli, CompletesASegmentedObjectAndWritesConsistentFiles) {
-  const fs::path d = tempDir("complete");
+  const nudge::test::TempDir scratch_d("shape-cli-complete");
+  const fs::path& d = scratch_d.path();
   const auto seg = runNudge("segment --seed 2 --pushes 2 --out " + (d / "episode").string());
   ASSERT_EQ(seg.code, 0) << seg.out;
   const auto r = runNudge("complete --segmentation " + (d / "episode").string() + " --out " +
@@ -103,7 +98,8 @@ TEST(CompleteCli, CompletesASegmentedObjectAndWritesConsistentFiles) {
 }
 
 TEST(CompleteCli, BrokenInputIsNamed) {
-  const fs::path d = tempDir("broken");
+  const nudge::test::TempDir scratch_d("shape-cli-broken");
+  const fs::path& d = scratch_d.path();
   auto r = runNudge("complete --segmentation " + (d / "missing").string() + " --out " +
                     (d / "out").string());
   EXPECT_EQ(r.code, 1) << r.out;

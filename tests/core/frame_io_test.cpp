@@ -12,17 +12,11 @@
 #include "nudge/core/files.hpp"
 #include "nudge/core/pose.hpp"
 #include "support/shared_paths.hpp"
+#include "support/temp_dir.hpp"
 
 namespace nudge {
 namespace {
 namespace fs = std::filesystem;
-
-fs::path tempDir(const std::string& name) {
-  const fs::path d = fs::temp_directory_path() / ("nudge-frame-io-" + name + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 RgbdFrame syntheticFrame() {
   RgbdFrame f;
@@ -38,7 +32,8 @@ RgbdFrame syntheticFrame() {
 }
 
 TEST(FrameIo, RoundTripKeepsColourDepthToTheMillimetreAndPose) {
-  const fs::path dir = tempDir("roundtrip");
+  const nudge::test::TempDir scratch_dir("frame-io-roundtrip");
+  const fs::path& dir = scratch_dir.path();
   const RgbdFrame f = syntheticFrame();
   saveFrame(f, dir);
   EXPECT_EQ(listFrames(dir), std::vector<std::string>{""});
@@ -78,7 +73,8 @@ void expectErrorMentioning(const fs::path& dir, const std::string& needle) {
 }
 
 TEST(FrameIo, BrokenFilesGiveErrorsNamingTheFileOrField) {
-  const fs::path dir = tempDir("broken");
+  const nudge::test::TempDir scratch_dir("frame-io-broken");
+  const fs::path& dir = scratch_dir.path();
   saveFrame(syntheticFrame(), dir);
   // Missing depth.
   fs::rename(dir / "depth.png", dir / "depth.bak");

@@ -15,18 +15,11 @@
 #include "nudge/core/check.hpp"
 #include "nudge/core/frame_io.hpp"
 #include "nudge/robot/episode_io.hpp"
+#include "support/temp_dir.hpp"
 
 namespace nudge::robot {
 namespace {
 namespace fs = std::filesystem;
-
-fs::path tempDir(const std::string& tag) {
-  const fs::path d =
-      fs::temp_directory_path() / ("nudge-episode-io-" + tag + "-" + std::to_string(::getpid()));
-  fs::remove_all(d);
-  fs::create_directories(d);
-  return d;
-}
 
 /// A 16x12 frame whose pixels depend on `seed`, depth in whole millimetres.
 RgbdFrame frame(int seed) {
@@ -68,7 +61,8 @@ void expectSameFrame(const RgbdFrame& a, const RgbdFrame& b) {
 }
 
 TEST(EpisodeIo, ARecordingReadsBackAsWritten) {
-  const fs::path dir = tempDir("roundtrip");
+  const nudge::test::TempDir scratch_dir("episode-io-roundtrip");
+  const fs::path& dir = scratch_dir.path();
   writeRecordedInitial(dir, frame(0));
   for (int k = 0; k < 2; ++k) {
     PushRecord r;
@@ -118,11 +112,11 @@ TEST(EpisodeIo, ARecordingReadsBackAsWritten) {
   PushRecord empty;
   empty.after = frame(1);
   EXPECT_NE(errorOf([&] { writeRecordedPush(dir, empty); }).find("background"), std::string::npos);
-  fs::remove_all(dir);
 }
 
 TEST(EpisodeIo, RecordedPushDefaultsAndDerivedDirection) {
-  const fs::path dir = tempDir("push");
+  const nudge::test::TempDir scratch_dir("episode-io-push");
+  const fs::path& dir = scratch_dir.path();
   const fs::path file = dir / "push.json";
   write(file, R"({"start_W": [0.1, 0.2, 0.05], "end_W": [0.1, 0.5, 0.08]})");
   const ExecutedPush e = readRecordedPush(file, 1);
@@ -141,11 +135,11 @@ TEST(EpisodeIo, RecordedPushDefaultsAndDerivedDirection) {
   EXPECT_NEAR(readRecordedPush(file).plan.direction_W.norm(), 1.0, 1e-12);
   write(file, R"({"start_W": [0, 0, 0], "end_W": [1, 0, 0], "direction_W": [0, 0, 0]})");
   EXPECT_EQ(readRecordedPush(file).plan.direction_W, Eigen::Vector3d::Zero());
-  fs::remove_all(dir);
 }
 
 TEST(EpisodeIo, MalformedRecordedPushesNameTheFileAndField) {
-  const fs::path dir = tempDir("bad");
+  const nudge::test::TempDir scratch_dir("episode-io-bad");
+  const fs::path& dir = scratch_dir.path();
   const fs::path file = dir / "push.json";
   struct Case {
     const char* json;
@@ -180,11 +174,11 @@ TEST(EpisodeIo, MalformedRecordedPushesNameTheFileAndField) {
   }
   fs::remove(file);
   EXPECT_NE(errorOf([&] { (void)readRecordedPush(file); }).find("not found"), std::string::npos);
-  fs::remove_all(dir);
 }
 
 TEST(EpisodeIo, EpisodeSummariesForLaterStages) {
-  const fs::path dir = tempDir("summary");
+  const nudge::test::TempDir scratch_dir("episode-io-summary");
+  const fs::path& dir = scratch_dir.path();
   const fs::path seg = dir / "segmentation.json", push = dir / "push.json";
   const std::string pose = "[1, 0, 0, 0.25, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1]";
   write(seg, R"({"segmented": true, "pushes": [{}, {}], "segmentation": {"id": 7, "X_now_first": )" +
@@ -223,7 +217,6 @@ TEST(EpisodeIo, EpisodeSummariesForLaterStages) {
     write(push, bad);
     EXPECT_EQ(errorOf([&] { (void)readPushSummary(push); }).find(push.string()), 0u);
   }
-  fs::remove_all(dir);
 }
 
 }  // namespace
