@@ -220,6 +220,24 @@ TEST(StandingSurface, ShareOfPointsUnderThePlaneDecides) {
   EXPECT_EQ(standingSurface({horizontal(0.75)}, object, kGravity, c), 0);
 }
 
+// A lying bottle seen from above: its points lie 0.79-0.816 m, on the table at 0.75. A plane at
+// 0.80 (a face of its own, or a neighbour's level with its top) has no point more than 1 cm
+// under it, but the seen centroid only 3 mm above: it runs through the object, the table is
+// what it stands on.
+TEST(StandingSurface, APlaneJustUnderTheSeenCentroidRunsThroughTheObject) {
+  std::vector<Eigen::Vector3f> top;
+  for (int i = 0; i <= 26; ++i)
+    for (int j = 0; j < 10; ++j)
+      top.emplace_back(0.5f + 0.01f * static_cast<float>(j), 0.0f, 0.79f + 0.001f * static_cast<float>(i));
+  const std::vector<Plane> candidates = {horizontal(0.75), horizontal(0.80)};
+  EXPECT_EQ(standingSurface(candidates, top, kGravity), 0);
+  StandingSurfaceConfig old;  // the centroid merely above the plane
+  old.min_center_height_m = 0.0;
+  EXPECT_EQ(standingSurface(candidates, top, kGravity, old), 1);
+  old.min_center_height_m = -0.01;
+  EXPECT_NE(old.validate().find("min_center_height_m"), std::string::npos);
+}
+
 TEST(StandingSurface, InvalidInputThrows) {
   const std::vector<Eigen::Vector3f> can = cylinderSeen(0.5, 0.0, 0.03, 0.76, 0.86);
   EXPECT_THROW(standingSurface({horizontal(0.75)}, {}, kGravity), Error);

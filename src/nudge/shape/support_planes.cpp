@@ -209,6 +209,8 @@ std::string StandingSurfaceConfig::validate() const {
     e << "below_tolerance_m = " << below_tolerance_m << " must be >= 0; ";
   if (!(max_below_fraction >= 0.0 && max_below_fraction < 1.0))
     e << "max_below_fraction = " << max_below_fraction << " must be in [0, 1); ";
+  if (!(min_center_height_m >= 0.0 && std::isfinite(min_center_height_m)))
+    e << "min_center_height_m = " << min_center_height_m << " must be >= 0 and finite; ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
@@ -242,7 +244,7 @@ int standingSurface(const std::vector<Plane>& candidates, const std::vector<Eige
     }
     if (plane.normal.dot(up) < cos_max_tilt) continue;
     const double height = plane.signedDistance(center);  // of the centroid above the plane
-    if (!(height > 0.0) || height >= best_height) continue;
+    if (!(height >= config.min_center_height_m) || height >= best_height) continue;
     std::size_t below = 0;
     for (const auto& p : object_W)
       if (plane.signedDistance(p.cast<double>()) < -config.below_tolerance_m && ++below > max_below)

@@ -127,13 +127,19 @@ struct StandingSurfaceConfig {
   double below_tolerance_m = 0.01;
   /// A plane with more than this share of the object's points under it cuts through the object.
   double max_below_fraction = 0.05;
+  /// The seen object's centroid lies at least this above a surface it stands on [m]: the camera
+  /// sees an object from above, so even a 2-cm flat box has its seen centroid near its top. A
+  /// plane closer under the centroid runs through the object -- a face of its own or a
+  /// neighbour's level with its top (YCB heap 29: a lying bleach bottle, seen 8 mm above such a
+  /// plane, had every grasp colliding with it).
+  double min_center_height_m = 0.01;
   /// Empty if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
 };
 
 /// The surface the object `object_W` (its seen points) stands on, for keeping a hand above it:
 /// of `candidates`, the near-horizontal plane (max_tilt_deg) that the object does not cut
-/// (max_below_fraction) and that is nearest under the object's centroid -- the highest plane
+/// (max_below_fraction, min_center_height_m) and that is nearest under the object's centroid -- the highest plane
 /// under the object. So a neighbouring box's top beside the object is not taken (the object
 /// reaches below it), the floor below the table is not (the table is higher), and a box the
 /// object lies on is. Normals may point either way. Returns the index in `candidates`, or -1 if
