@@ -219,6 +219,8 @@ struct GraspPlannerConfig {
   /// segmentation's or the fused views' errors (a layer of 1-2 cm under the lying pitcher of YCB
   /// heap 21: 651 points), and they inflate the hold rule's mass and pull its centre of mass
   /// down. 5 mm: the collision margin (the plane itself is known to a few millimetres).
+  /// Measured (eval pipeline, YCB heaps 1-20 at ff8e4ad): it changed 4 first plans and lost one
+  /// lift (heap 16's bowl, which lifts without it), gaining none -- to be reworked or turned off.
   double object_below_support_m = 0.005;
   /// Neighbours for estimating missing normals (k-NN PCA, geometry/normals.hpp).
   int normal_k = 16;
