@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <optional>
 #include <sstream>
 
 #include "nudge/core/check.hpp"
@@ -9,6 +10,23 @@
 
 namespace nudge::robot {
 namespace {
+
+/// A point's depth along the view of `frame` and the depth seen at its pixel, for the object
+/// checks (contradictedShare, checkLift); nullopt when it is not in view or the pixel has none.
+struct DepthPair {
+  double own = 0, seen = 0;
+};
+std::optional<DepthPair> depthAt(const RgbdFrame& frame, const Eigen::Isometry3d& X_CW,
+                                 const Eigen::Vector3d& p_W) {
+  const Eigen::Vector3d p_C = X_CW * p_W;
+  const auto uv = frame.camera.project(p_C);
+  if (!uv) return std::nullopt;
+  const int u = static_cast<int>(std::lround(uv->x())), v = static_cast<int>(std::lround(uv->y()));
+  if (u < 0 || v < 0 || u >= frame.depth_m.cols || v >= frame.depth_m.rows) return std::nullopt;
+  const float z = frame.depth_m.at<float>(v, u);
+  if (!(z > 0.0f)) return std::nullopt;
+  return DepthPair{p_C.z(), z};
+}
 
 /// The tracked frames a measured calibration error is averaged over: the last half second
 /// before the hand stopped, when the tracker has converged and the hand is nearest the object.
@@ -238,15 +256,10 @@ double contradictedShare(const RgbdFrame& frame, const std::vector<Eigen::Vector
   const Eigen::Isometry3d X_CW = frame.X_WC.inverse();
   int seen = 0, contradicted = 0;
   for (const Eigen::Vector3f& p : object_W) {
-    const Eigen::Vector3d p_C = X_CW * p.cast<double>();
-    const auto uv = frame.camera.project(p_C);
-    if (!uv) continue;
-    const int u = static_cast<int>(std::lround(uv->x())), v = static_cast<int>(std::lround(uv->y()));
-    if (u < 0 || v < 0 || u >= frame.depth_m.cols || v >= frame.depth_m.rows) continue;
-    const float z = frame.depth_m.at<float>(v, u);
-    if (!(z > 0.0f)) continue;
+    const std::optional<DepthPair> d = depthAt(frame, X_CW, p.cast<double>());
+    if (!d) continue;
     ++seen;
-    if (z > p_C.z() + gone_m) ++contradicted;
+    if (d->seen > d->own + gone_m) ++contradicted;
   }
   return seen > 0 ? static_cast<double>(contradicted) / seen : -1.0;
 }
@@ -261,15 +274,10 @@ LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f
   const Eigen::Isometry3d X_CW = after.X_WC.inverse();
   enum class Seen { kFits, kGone, kNoEvidence };
   const auto test = [&](const Eigen::Vector3d& p_W) {
-    const Eigen::Vector3d p_C = X_CW * p_W;
-    const auto uv = after.camera.project(p_C);
-    if (!uv) return Seen::kNoEvidence;
-    const int u = static_cast<int>(std::lround(uv->x())), v = static_cast<int>(std::lround(uv->y()));
-    if (u < 0 || v < 0 || u >= after.depth_m.cols || v >= after.depth_m.rows) return Seen::kNoEvidence;
-    const double z = after.depth_m.at<float>(v, u);
-    if (!(z > 0.0)) return Seen::kNoEvidence;
-    if (std::abs(z - p_C.z()) <= fit_m) return Seen::kFits;
-    return z > p_C.z() + gone_m ? Seen::kGone : Seen::kNoEvidence;
+    const std::optional<DepthPair> d = depthAt(after, X_CW, p_W);
+    if (!d) return Seen::kNoEvidence;
+    if (std::abs(d->seen - d->own) <= fit_m) return Seen::kFits;
+    return d->seen > d->own + gone_m ? Seen::kGone : Seen::kNoEvidence;
   };
   for (const Eigen::Vector3f& p : object_W) {
     if (p.z() < lowest + support_band_m) continue;
