@@ -134,7 +134,9 @@ void expectBoxGrasp(const GraspPlan& plan, const Eigen::Vector3d& c, double yaw,
   const double min_inset = GraspPlannerConfig{}.min_pad_inset_m;
   for (std::size_t i = 1; i < plan.candidates.size(); ++i) {
     const GraspCandidate &a = plan.candidates[i - 1], &b = plan.candidates[i];
-    if ((a.pad_inset_m < min_inset) == (b.pad_inset_m < min_inset)) EXPECT_LE(b.score, a.score);
+    if ((a.pad_inset_m < min_inset) == (b.pad_inset_m < min_inset)) {
+      EXPECT_LE(b.score, a.score);
+    }
     EXPECT_FALSE(a.pad_inset_m < min_inset && b.pad_inset_m >= min_inset);
   }
 }
@@ -359,7 +361,9 @@ TEST(GraspPlanner, GraspsOnAnEdgeComeAfterTheOthers) {
   ASSERT_EQ(flat.status, GraspPlanStatus::kPlanned) << flat.message;
   int flat_checked = 0;
   for (const GraspCandidate& g : flat.candidates) {
-    if (g.tilt_deg == 0.0) EXPECT_LT(g.pad_inset_m, all.min_pad_inset_m);
+    if (g.tilt_deg == 0.0) {
+      EXPECT_LT(g.pad_inset_m, all.min_pad_inset_m);
+    }
     if (!topDownAlongFaces(g)) continue;
     ++flat_checked;
     EXPECT_NEAR(g.pad_inset_m, inset(g, flat_c, flat_size), 0.002);
@@ -503,7 +507,9 @@ TEST(GraspPlanner, ObjectPointsBelowTheSupportAreDropped) {
   addTable(in.scene_W, 0.55, 0.02, 0.25);
   in.support_W = table();
   const GripperModel gripper;
-  const GraspPlan plan = planGrasps(in, gripper);
+  GraspPlannerConfig drop;
+  drop.drop_object_below_support = true;
+  const GraspPlan plan = planGrasps(in, gripper, drop);
   ASSERT_EQ(plan.status, GraspPlanStatus::kPlanned) << plan.message;
   EXPECT_GT(plan.num_object_below_support, 300);
   EXPECT_NE(plan.message.find("below the support dropped"), std::string::npos) << plan.message;
@@ -512,12 +518,19 @@ TEST(GraspPlanner, ObjectPointsBelowTheSupportAreDropped) {
   for (const GraspCandidate& g : plan.candidates)
     EXPECT_GE(gripperPlaneDistance(gripper, g.X_WG, g.width_m, 0.1, table()), 0.005);
 
+  // The default keeps every point (opt-in), as does a margin deeper than the layer.
+  for (const bool deep_margin : {false, true}) {
+    GraspPlannerConfig keep_all;
+    if (deep_margin) {
+      keep_all.drop_object_below_support = true;
+      keep_all.object_below_support_m = 1.0;
+    }
+    const GraspPlan through = planGrasps(in, gripper, keep_all);
+    EXPECT_EQ(through.num_object_below_support, 0);
+    EXPECT_GT(through.estimated_mass_kg, 1.4 * 1000.0 * size.prod());
+    EXPECT_LT(through.estimated_com_W.z(), c.z() - 0.005);
+  }
   GraspPlannerConfig keep_all;
-  keep_all.object_below_support_m = 1.0;
-  const GraspPlan through = planGrasps(in, gripper, keep_all);
-  EXPECT_EQ(through.num_object_below_support, 0);
-  EXPECT_GT(through.estimated_mass_kg, 1.4 * 1000.0 * size.prod());
-  EXPECT_LT(through.estimated_com_W.z(), c.z() - 0.005);
   keep_all.object_below_support_m = -0.01;
   EXPECT_NE(keep_all.validate().find("object_below_support_m"), std::string::npos);
 }

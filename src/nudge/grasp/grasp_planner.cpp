@@ -533,8 +533,8 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   std::vector<Eigen::Vector3f> obj_n;
   {
     std::vector<int> keep = thinIndices(input.object_W.points_W, config.object_voxel_m);
-    if (input.support_W) {
-      // GraspPlannerConfig::object_below_support_m: nothing of the object reaches through its
+    if (input.support_W && config.drop_object_below_support) {
+      // GraspPlannerConfig::drop_object_below_support: nothing of the object reaches through its
       // support.
       const std::size_t before = keep.size();
       keep.erase(std::remove_if(keep.begin(), keep.end(),

@@ -10,8 +10,8 @@
 //
 // Algorithm (planGrasps):
 // 1. Input: the object is thinned on an object_voxel_m grid (one input point per cell, so contact
-//    widths stay exact), without its points more than object_below_support_m below the support
-//    plane; its normals are used if given, estimated by k-NN PCA otherwise (their
+//    widths stay exact) -- with drop_object_below_support, without its points more than
+//    object_below_support_m below the support plane; its normals are used if given, estimated by k-NN PCA otherwise (their
 //    sign is irrelevant: only |n . y_G| is used). Scene points within collision_margin_m of the
 //    support plane are dropped (the plane itself is tested exactly), as are scene points within
 //    2 object_voxel_m of the object (the caller may pass the whole cloud) and scene points out of
@@ -214,13 +214,14 @@ struct GraspPlannerConfig {
   /// 1 cm positions) and scene thinning (5 mm: the collision margin).
   double object_voxel_m = 0.003;
   double scene_voxel_m = 0.005;
-  /// Object points (after thinning) more than this below the support plane are dropped before
-  /// planning: nothing of the object reaches through the surface it stands on, so they are the
-  /// segmentation's or the fused views' errors (a layer of 1-2 cm under the lying pitcher of YCB
-  /// heap 21: 651 points), and they inflate the hold rule's mass and pull its centre of mass
-  /// down. 5 mm: the collision margin (the plane itself is known to a few millimetres).
-  /// Measured (eval pipeline, YCB heaps 1-20 at ff8e4ad): it changed 4 first plans and lost one
-  /// lift (heap 16's bowl, which lifts without it), gaining none -- to be reworked or turned off.
+  /// Opt-in: object points (after thinning) more than object_below_support_m below the support
+  /// plane are dropped before planning. Nothing of the object reaches through the surface it
+  /// stands on, so such points are the segmentation's or the fused views' errors (a layer of
+  /// 1-2 cm under the lying pitcher of YCB heap 21: 651 points) that inflate the hold rule's mass
+  /// and pull its centre of mass down. 5 mm: the collision margin. Off by default because it was
+  /// measured harmful in the pipeline (eval pipeline, YCB heaps 1-20 at ff8e4ad): it changed 4
+  /// first plans and lost heap 16's bowl, which lifts without it, gaining no lift.
+  bool drop_object_below_support = false;
   double object_below_support_m = 0.005;
   /// Neighbours for estimating missing normals (k-NN PCA, geometry/normals.hpp).
   int normal_k = 16;
