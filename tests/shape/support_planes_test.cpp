@@ -61,7 +61,9 @@ TEST(SupportPlanes, FindsTheTableUnderAnObjectAndRatesItBest) {
   EXPECT_NEAR(best.gap_m, 0.005, 0.003);  // the seen points start 5 mm above the table
   EXPECT_EQ(best.below_fraction, 0.0);
   EXPECT_NEAR(r.object_radius_m, std::hypot(0.02, 0.05), 0.01);  // centroid to the far corner
-  ASSERT_EQ(best.inliers_W.size(), static_cast<std::size_t>(best.num_inliers));
+  // The inliers on the table (its points away from the can's foot: all but a few).
+  EXPECT_LE(best.inliers_W.size(), static_cast<std::size_t>(best.num_inliers));
+  EXPECT_GE(best.inliers_W.size(), static_cast<std::size_t>(0.9 * best.num_inliers));
   for (const Eigen::Vector3f& p : best.inliers_W)
     EXPECT_LT(std::abs(best.plane.signedDistance(p.cast<double>())), 0.006);
 }
@@ -145,6 +147,60 @@ TEST(DistanceOutsideSurface, TellsTheTableUnderAnAppleFromTheBoxTopBesideIt) {
   const int k = standingSurface(both, seen, kGravity);
   ASSERT_GE(k, 0);
   EXPECT_NEAR(-both[static_cast<std::size_t>(k)].d / both[static_cast<std::size_t>(k)].normal.z(), 0.78, 0.003);
+}
+
+TEST(DistanceOutsideSurface, TheObjectsOwnUnsegmentedSideIsNoSurfaceUnderIt) {
+  // YCB heap 15: an orange (a 3.65-cm sphere) on the table at z = 0.75 with a lying gelatin
+  // box's top 3.3 cm above the table beside it. The segmentation confirmed only the sphere's
+  // camera side above 15 deg of elevation; the rest of its camera side, down to 40 deg below
+  // the equator, is in the scene. The box top's plane slices that rest in a ring round the
+  // sphere's centre, which surrounds the centroid like a surface under it -- unless the plane's
+  // surface keeps only points whose own normal lies along it.
+  const Eigen::Vector3d orange(0.39, -0.017, 0.7865);
+  const double r = 0.0365;
+  std::vector<Eigen::Vector3f> confirmed, rest;
+  for (double el = -40.0; el <= 90.0; el += 4.0)
+    for (double az = 90.0; az <= 270.0; az += 4.0) {
+      const double e = el * M_PI / 180.0, a = az * M_PI / 180.0;
+      const Eigen::Vector3f p =
+          (orange + r * Eigen::Vector3d(std::cos(e) * std::cos(a), std::cos(e) * std::sin(a), std::sin(e)))
+              .cast<float>();
+      (el >= 15.0 ? confirmed : rest).push_back(p);
+    }
+  std::vector<Eigen::Vector3f> scene, table;
+  addSquare(table, 0.20, 0.60, -0.25, 0.20, 0.75);
+  for (const Eigen::Vector3f& p : table) {
+    const bool under_box = p.x() >= 0.35f && p.x() <= 0.44f && p.y() >= 0.030f && p.y() <= 0.103f;
+    const bool hidden = std::hypot(p.x() - 0.39f, p.y() + 0.017f) < 0.05f || (p.x() > 0.39f && std::abs(p.y() + 0.017f) < 0.04f);
+    if (!under_box && !hidden) scene.push_back(p);
+  }
+  const double box_top = 0.783;
+  addSquare(scene, 0.35, 0.44, 0.030, 0.103, box_top);
+  scene.insert(scene.end(), rest.begin(), rest.end());
+  scene.insert(scene.end(), confirmed.begin(), confirmed.end());
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  double radius = 0.0;
+  for (const Eigen::Vector3f& p : confirmed) centroid += p.cast<double>();
+  centroid /= static_cast<double>(confirmed.size());
+  for (const Eigen::Vector3f& p : confirmed) radius = std::max(radius, (p.cast<double>() - centroid).head<2>().norm());
+
+  const auto outsideAt = [&](const SupportPlaneConfig& config, double height) {
+    const SupportPlaneResult planes = findSupportPlanes(confirmed, scene, kGravity, config);
+    for (const SupportPlane& s : planes.planes)
+      if (std::abs(-s.plane.d / s.plane.normal.z() - height) < 0.003)
+        return distanceOutsideSurface(s.plane, s.inliers_W, centroid, radius + 0.02);
+    ADD_FAILURE() << "no plane at " << height;
+    return -1.0;
+  };
+  const SupportPlaneConfig surfaces;  // default: inliers along the plane only
+  EXPECT_LT(outsideAt(surfaces, 0.75), 0.005);
+  EXPECT_GT(outsideAt(surfaces, box_top), 0.015);  // the pipeline's standing_max_outside_m
+  // Every inlier taken as surface: the ring passes for a surface under the orange.
+  SupportPlaneConfig every_inlier;
+  every_inlier.surface_max_normal_angle_deg = 90.0;
+  EXPECT_LE(outsideAt(every_inlier, box_top), 0.015);
+  every_inlier.surface_max_normal_angle_deg = 91.0;
+  EXPECT_NE(every_inlier.validate().find("surface_max_normal_angle_deg"), std::string::npos);
 }
 
 TEST(SupportPlanes, EmptyNeighbourhoodSaysWhy) {

@@ -9,6 +9,7 @@
 #include "nudge/core/check.hpp"
 #include "nudge/core/rng.hpp"
 #include "nudge/geometry/kdtree.hpp"
+#include "nudge/geometry/normals.hpp"
 #include "nudge/geometry/ransac.hpp"
 
 namespace nudge {
@@ -40,6 +41,10 @@ std::string SupportPlaneConfig::validate() const {
   if (!(gap_quantile >= 0.0 && gap_quantile < 1.0))
     e << "gap_quantile = " << gap_quantile << " must be in [0, 1); ";
   if (max_kept < 1) e << "max_kept = " << max_kept << " must be >= 1; ";
+  if (!(surface_max_normal_angle_deg >= 0.0 && surface_max_normal_angle_deg <= 90.0))
+    e << "surface_max_normal_angle_deg = " << surface_max_normal_angle_deg
+      << " must be in [0, 90]; ";
+  if (surface_normal_k < 3) e << "surface_normal_k = " << surface_normal_k << " must be >= 3; ";
   std::string s = e.str();
   if (!s.empty()) s.resize(s.size() - 2);
   return s;
@@ -149,14 +154,31 @@ SupportPlaneResult findSupportPlanes(const std::vector<Eigen::Vector3f>& object_
   const PlaneExtractionResult planes = extractPlanes(neighborhood, extraction, rng);
   result.planes_found = static_cast<int>(planes.planes.size());
 
+  // Where each plane's surface was seen: its inliers whose own normal lies along it
+  // (SupportPlaneConfig::surface_max_normal_angle_deg).
+  std::vector<Eigen::Vector3f> surface_normals;
+  if (!planes.planes.empty() && config.surface_max_normal_angle_deg < 90.0) {
+    KnnNormalConfig knn;
+    knn.k = config.surface_normal_k;
+    knn.max_radius_m = 0.015;
+    knn.num_threads = 1;
+    surface_normals = estimateKnnNormals(neighborhood, knn).normals_W;
+  }
+  const double min_cos = std::cos(config.surface_max_normal_angle_deg * M_PI / 180.0);
+
   // Rating (§4.1.1): tilt to gravity, share of object points below, and (ours) the gap.
   for (const ExtractedPlane& extracted : planes.planes) {
     SupportPlane s = rateSupportPlane(extracted.plane, object_W, gravity_W, config);
     if (s.tilt_deg > config.max_tilt_deg) continue;
     s.num_inliers = static_cast<int>(extracted.inliers.size());
     s.inliers_W.reserve(extracted.inliers.size());
-    for (const int i : extracted.inliers)
-      s.inliers_W.push_back(neighborhood.points_W[static_cast<std::size_t>(i)]);
+    for (const int i : extracted.inliers) {
+      const auto k = static_cast<std::size_t>(i);
+      if (!surface_normals.empty() &&
+          std::abs(surface_normals[k].cast<double>().dot(s.plane.normal)) < min_cos)
+        continue;  // zero (unknown) normals fail too
+      s.inliers_W.push_back(neighborhood.points_W[k]);
+    }
     result.planes.push_back(s);
   }
   std::stable_sort(result.planes.begin(), result.planes.end(),

@@ -56,6 +56,18 @@ struct SupportPlaneConfig {
   double gap_quantile = 0.03;
   /// The best this many planes are kept (§4.1.1: 10).
   int max_kept = 10;
+  /// SupportPlane::inliers_W keeps only the inliers whose own surface lies along the plane: its
+  /// normal (k-NN PCA over the neighbourhood, surface_normal_k neighbours within 1.5 cm) within
+  /// this angle of the plane's [deg]. The plane's inlier band also slices every curved or
+  /// sloped surface that crosses its height -- above all the object's own points that the
+  /// segmentation missed: a horizontal ring round the lower half of a sphere, which surrounds
+  /// the object's centre like a surface under it (YCB heap 15: a plane through a lying gelatin
+  /// box's top, 3.3 cm above the table, passed distanceOutsideSurface() on such a ring round
+  /// an orange, which was then completed and grasped above its equator and slipped out). 30 deg:
+  /// PCA over ~1 cm at Kinect-class noise is good to ~10 deg on a flat surface, and a sphere's
+  /// surface is steeper than 30 deg below 87 % of its height above its equator. 90 keeps all.
+  double surface_max_normal_angle_deg = 30.0;
+  int surface_normal_k = 12;
   std::uint64_t seed = 1;  ///< RANSAC's generator; the same seed gives the same planes
   /// Empty if valid, otherwise a message naming field, value and constraint.
   std::string validate() const;
@@ -69,8 +81,9 @@ struct SupportPlane {
   double below_fraction = 0;  ///< share of object points more than below_tolerance_m under it
   double gap_m = 0.0;         ///< height of the object's gap_quantile point above the plane
   double rating = 0.0;        ///< weighted sum of the above; lower is better
-  /// The inliers themselves (findSupportPlanes; empty from rateSupportPlane): where the surface
-  /// was seen, for distanceOutsideSurface().
+  /// The inliers that lie on a surface along the plane (findSupportPlanes,
+  /// SupportPlaneConfig::surface_max_normal_angle_deg; empty from rateSupportPlane): where the
+  /// surface was seen, for distanceOutsideSurface().
   std::vector<Eigen::Vector3f> inliers_W;
 };
 
