@@ -26,12 +26,11 @@ struct HandGeometry {
   /// Short wrist/forearm segment (visual only) from the palm back along -z.
   double forearm_radius_m = 0.028;
   double forearm_length_m = 0.30;
-  /// The grip, for the planner's hold rule: the force each jaw is counted on to press with on
-  /// what it closed on [N] -- the simulated jaws close at a set force of 16 N at any width
-  /// (world.cpp, kGripForce_n), and the rule counts 10 N of it, a margin for the lift's
-  /// acceleration and for the water-density mass estimate; the pads' Coulomb friction (rubber on
-  /// cardboard or plastic) and their torsional friction, torque per newton of grip about the pad
-  /// normal [m].
+  /// The grip, for the planner's hold rule: the force each jaw presses with on what it closed on
+  /// [N] -- the simulated jaw servo (400 N/m towards closed, limited to 20 N) gives 10 N on a 5-cm
+  /// object, more on wider ones, so 10 N is what objects of 5 cm and more get; the pads' Coulomb
+  /// friction (rubber on cardboard or plastic) and their torsional friction, torque per newton
+  /// of grip about the pad normal [m].
   double grip_force_n = 10.0;
   double pad_friction = 1.2;
   double pad_torsional_friction_m = 0.02;

@@ -43,14 +43,6 @@ void onMujocoError(const char* msg) { throw Error(std::string("MuJoCo: ") + msg)
 
 // Geom group of the table's collision plane (see scene_mjcf.cpp).
 constexpr int kTableCollisionGroup = 4;
-// Closed (target 0), each jaw presses with kGripForce_n on what it met, whatever the width, plus
-// kJawCentring_n_per_m per metre it stands further out than the pair's mean: a gripper closing
-// at its set force, centred as a position servo towards the middle centres it (so the object
-// stays where the hand put it). The force fades out over the last kGripRamp_m per jaw, so that
-// jaws closed on nothing rest at their stop instead of pressing into it.
-constexpr double kGripForce_n = 16.0;
-constexpr double kJawCentring_n_per_m = 400.0;
-constexpr double kGripRamp_m = 0.002;
 
 // MuJoCo's default pair filter (contype/conaffinity bits, same body, parent-child), plus one
 // rule: the table's collision plane supports only geoms whose centre is above the table's
@@ -208,20 +200,7 @@ struct World::Impl {
     // servo error is due to contact only.
     for (int i = 0; i < 3; ++i) d->ctrl[hand_act[i]] = hand_target_xyz[i];
     for (int i = 0; i < 3; ++i) d->ctrl[hand_act[3 + i]] = hand_target_rpy[i];
-    // Jaws: to a width, position servos; closed, at the grip force (kGripForce_n): the set point
-    // of a position servo (force kp (set point - q)) that gives it.
-    if (jaw_target > 0.0) {
-      for (int j = 0; j < 2; ++j) d->ctrl[jaw_act[j]] = 0.5 * jaw_target;
-    } else {
-      const double q[2] = {d->qpos[jaw_qpos[0]], d->qpos[jaw_qpos[1]]};
-      const double half = 0.5 * (q[0] + q[1]);
-      for (int j = 0; j < 2; ++j) {
-        const double kp = m->actuator_gainprm[jaw_act[j] * mjNGAIN];
-        const double force = kGripForce_n * std::clamp(half / kGripRamp_m, 0.0, 1.0) +
-                             kJawCentring_n_per_m * (q[j] - half);
-        d->ctrl[jaw_act[j]] = q[j] - force / kp;
-      }
-    }
+    for (int j = 0; j < 2; ++j) d->ctrl[jaw_act[j]] = 0.5 * jaw_target;
     for (int i = 0; i < 6; ++i) d->qfrc_applied[hand_dof[i]] = d->qfrc_bias[hand_dof[i]];
     for (int j = 0; j < 2; ++j) d->qfrc_applied[jaw_dof[j]] = d->qfrc_bias[jaw_dof[j]];
     // Head: rate-limited pan/tilt.
