@@ -98,8 +98,16 @@ class Driver:
         # The browser's default profile folder, where its crash handler keeps its database, moves
         # into this run's folder too: nothing is written to $HOME, and every process of the run
         # names the folder on its command line (see profile_pids).
+        # Its TMPDIR (singleton socket, scoped_dir folders that a browser killed while closing
+        # leaves behind) is a folder of this run, removed with it; outside the run's folder only
+        # when that path is so long that the socket path would pass 108 bytes.
+        self.tmp = os.path.join(workdir, "tmp")
+        if len(self.tmp) > 48:
+            self.tmp = tempfile.mkdtemp(prefix="ckr", dir="/tmp")
+        else:
+            os.mkdir(self.tmp)
         env = dict(os.environ, XDG_CONFIG_HOME=os.path.join(workdir, "config"),
-                   XDG_CACHE_HOME=os.path.join(workdir, "cache"))
+                   XDG_CACHE_HOME=os.path.join(workdir, "cache"), TMPDIR=self.tmp)
         # Own process group: the driver and the browser it starts are stopped together.
         self.proc = subprocess.Popen(
             [chromedriver, "--port=%d" % self.port, "--log-path=" + self.log_path],
@@ -166,9 +174,9 @@ class Driver:
         stage("starting Chromium")
         # A browser that exits while starting (seen on a loaded machine: "Chrome instance
         # exited") is started again, twice at most.
-        # Its singleton files (TMPDIR/org.chromium.Chromium.*; TMPDIR itself cannot move into
-        # the run's folder: the socket path would exceed 108 bytes) are removed when it dies.
-        tmp_pattern = os.path.join(tempfile.gettempdir(), "org.chromium.Chromium.*")
+        # The singleton files of one that died (self.tmp/org.chromium.Chromium.*) are removed
+        # before the next starts.
+        tmp_pattern = os.path.join(self.tmp, "org.chromium.Chromium.*")
         for attempt in range(3):
             before = set(glob.glob(tmp_pattern))
             status, value = self.call("POST", "/session", caps, cap=30.0)
@@ -233,6 +241,8 @@ class Driver:
             end = time.monotonic() + 2
             while time.monotonic() < end and self.profile_pids():
                 time.sleep(0.05)
+        if not self.tmp.startswith(self.workdir + os.sep):
+            shutil.rmtree(self.tmp, ignore_errors=True)
 
     def profile_pids(self):
         pids = []
