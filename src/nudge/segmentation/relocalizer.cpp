@@ -430,11 +430,11 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   ColoredIcpConfig refine_icp = config.icp;
   refine_icp.max_correspondence_distance_m = config.refine_max_distance_m;
   refine_icp.trim_fraction = config.refine_trim_fraction;
-  // The finalists are refined in parallel, each on one thread (matchToScene's threads then
-  // serve only a single finalist), and compared afterwards in their fixed order.
-  const int finalist_threads = std::min(detail::resolveThreads(config.num_threads),
-                                        static_cast<int>(finalists.size()));
-  const int match_threads = finalist_threads > 1 ? 1 : config.num_threads;
+  // The finalists are refined one after the other, each on all threads (its matches and its
+  // ICP's neighbour searches split over the points): 3 finalists on 2 threads, one each, left a
+  // thread idle for a third of the refinement (push_analysis_bench: first push 1.17 -> 1.10 s).
+  refine_icp.num_threads = config.num_threads;
+  const int match_threads = config.num_threads;
   auto truncatedCost = [&](const Eigen::Isometry3d& X, std::vector<int>* keep) {
     const std::vector<PointMatch> m =
         matchToScene(hypothesis_old.transformed(X), scene_new.cloud, scene_tree,
@@ -454,28 +454,24 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
     double cost = 0.0;
   };
   std::vector<Refined> refined(finalists.size());
-  detail::parallelFor(
-      static_cast<int>(finalists.size()), finalist_threads, 1, [&](int begin, int end, int) {
-        for (int k = begin; k < end; ++k) {
-          Refined& f = refined[static_cast<std::size_t>(k)];
-          f.X = finalists[static_cast<std::size_t>(k)].X;
-          std::vector<int> keep;
-          for (int round = 0; round < config.refine_rounds; ++round) {
-            truncatedCost(f.X, &keep);
-            if (static_cast<int>(keep.size()) < config.min_inliers) break;
-            const ColoredIcpResult r =
-                target_new.align(hypothesis_old.subset(keep), f.X, refine_icp);
-            if (r.num_inliers < config.min_inliers) break;
-            f.icp = r;
-            f.kept = keep.size();
-            f.X = r.X_target_source;
-          }
-          // A weak prior against large turns: a nearly symmetric box matches almost as well
-          // turned by 180 deg, and one push rarely turns an object that far.
-          f.cost = truncatedCost(f.X, nullptr) +
-                   config.rotation_prior_m_per_rad * Eigen::AngleAxisd(f.X.linear()).angle();
-        }
-      });
+  for (std::size_t k = 0; k < finalists.size(); ++k) {
+    Refined& f = refined[k];
+    f.X = finalists[k].X;
+    std::vector<int> keep;
+    for (int round = 0; round < config.refine_rounds; ++round) {
+      truncatedCost(f.X, &keep);
+      if (static_cast<int>(keep.size()) < config.min_inliers) break;
+      const ColoredIcpResult r = target_new.align(hypothesis_old.subset(keep), f.X, refine_icp);
+      if (r.num_inliers < config.min_inliers) break;
+      f.icp = r;
+      f.kept = keep.size();
+      f.X = r.X_target_source;
+    }
+    // A weak prior against large turns: a nearly symmetric box matches almost as well turned
+    // by 180 deg, and one push rarely turns an object that far.
+    f.cost = truncatedCost(f.X, nullptr) +
+             config.rotation_prior_m_per_rad * Eigen::AngleAxisd(f.X.linear()).angle();
+  }
   double best_cost = std::numeric_limits<double>::infinity();
   Eigen::Isometry3d X = finalists.front().X;
   ColoredIcpResult final_icp;
