@@ -269,6 +269,7 @@ TEST_F(GraspInWorldTest, LiftCheckTellsARisenObjectFromOneThatStayed) {
   const LiftEvidence stayed = checkLift(camera.capture(), can, {0, 0, 0.10}, 0.01, 0.02, 0.015);
   EXPECT_GT(stayed.stayed, 50);
   EXPECT_GT(stayed.stayedShare(), 0.9);
+  EXPECT_LT(stayed.lagged, 0.1 * stayed.stayed);  // where it was, the can is seen: not lagged
 
   GraspTarget t = target(0.0);
   t.object_W = can;
@@ -277,6 +278,8 @@ TEST_F(GraspInWorldTest, LiftCheckTellsARisenObjectFromOneThatStayed) {
   EXPECT_GT(liftedBy(), 0.08);
   EXPECT_GT(r.lift_rose_points, 50);
   EXPECT_LT(r.lift_stayed_points, 0.1 * r.lift_rose_points);
+  EXPECT_GE(r.lift_lagged_points, 0);
+  EXPECT_LT(r.lift_lagged_points, 0.1 * r.lift_rose_points);  // held upright: all rose the lift
   EXPECT_NE(r.message.find("lift check"), std::string::npos);
   EXPECT_EQ(checkLift(RgbdFrame{}, can, {0, 0, 0.1}, 0.01, 0.02, 0.015).stayedShare(), -1.0);
 }

@@ -286,6 +286,7 @@ LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f
     const Seen where_lifted = test(p.cast<double>() + lift_W);
     if (where_it_was == Seen::kFits && where_lifted == Seen::kGone) ++e.stayed;
     if (where_it_was == Seen::kGone && where_lifted == Seen::kFits) ++e.rose;
+    if (where_it_was == Seen::kGone && where_lifted == Seen::kGone) ++e.lagged;
   }
   return e;
 }
@@ -594,6 +595,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
                                      config.lift_gone_m, config.lift_support_band_m);
     result.lift_stayed_points = e.stayed;
     result.lift_rose_points = e.rose;
+    result.lift_lagged_points = e.lagged;
     if (e.stayed + e.rose >= config.lift_min_points && e.stayedShare() > config.lift_max_stayed_share) {
       // Set it down where it was before letting go (force-limited: its low end is on the table).
       move(closed_at, config.lift_speed_m_per_s, config.transit_max_force_N);
@@ -613,7 +615,7 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
        << mm(result.close_correction.translation().norm()) << " onto the grasp";
   if (result.lift_stayed_points >= 0)
     os << "; lift check: " << result.lift_rose_points << " points rose, " << result.lift_stayed_points
-       << " stayed";
+       << " stayed, " << result.lift_lagged_points << " lagged";
   result.message = os.str();
   return result;
 }

@@ -193,7 +193,12 @@ struct GraspExecutorConfig {
   /// object that swings about the closing axis still counts as lifted, since its points near the
   /// jaws rose -- YCB heap 3's lying sugar box, gripped at one end, hung from the jaws with its
   /// centre 2.7 cm higher (9 of 497 decisive points stayed), heap 5's bleach bottle 4.5 cm (43 of
-  /// 414); the ground truth calls both not lifted (eval pipeline: rise >= half the lift).
+  /// 414); the ground truth calls both not lifted (eval pipeline: rise >= half the lift). The
+  /// lagged points (gone from both places: they moved less than the hand) do not tell them apart
+  /// either: 112 of 609 decisive-or-lagged points on heap 3 and 402 of 816 on heap 5, but 546
+  /// of 1567 on heap 13, whose bleach bottle rose 10.6 cm turned in the jaws (heap 4's box: 10
+  /// of 1111); they are reported, not used. Telling a swing needs the object's pose after the
+  /// lift (a registration of its points), not a shift by the hand's motion.
   /// 0.5: most of the evidence says the object stayed.
   bool verify_lift = true;
   double lift_fit_m = 0.01;   ///< a point fits the surface seen within this along the view [m]
@@ -292,7 +297,7 @@ struct GraspExecutionResult {
   double held_width_m = 0;    ///< jaw opening after the hold
   /// The lift check (GraspExecutorConfig::verify_lift): points that stayed / rose; -1 if the
   /// check did not run.
-  int lift_stayed_points = -1, lift_rose_points = -1;
+  int lift_stayed_points = -1, lift_rose_points = -1, lift_lagged_points = -1;
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
   int unconfirmed = 0;        ///< visual detections not confirmed by the next frame(s)
@@ -323,6 +328,9 @@ const char* toString(GraspExecutionResult::Outcome outcome);
 /// fits where it was and is gone where the lift took it, rose for the converse.
 struct LiftEvidence {
   int stayed = 0, rose = 0;
+  /// Points gone from where they were but not where the lift took them either: they moved less
+  /// (or otherwise) than the hand -- a part of an object that turns about the jaws.
+  int lagged = 0;
   /// stayed / (stayed + rose); -1 when no point tells the two apart.
   double stayedShare() const { return stayed + rose > 0 ? static_cast<double>(stayed) / (stayed + rose) : -1.0; }
 };
