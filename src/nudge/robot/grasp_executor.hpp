@@ -295,8 +295,8 @@ struct GraspExecutionResult {
   Eigen::Isometry3d X_WG_final = Eigen::Isometry3d::Identity();  ///< corrected grasp pose
   double closed_width_m = 0;  ///< jaw opening after closing
   double held_width_m = 0;    ///< jaw opening after the hold
-  /// The lift check (GraspExecutorConfig::verify_lift): points that stayed / rose; -1 if the
-  /// check did not run.
+  /// The lift check (GraspExecutorConfig::verify_lift): points that stayed / rose / lagged
+  /// (LiftEvidence); -1 if the check did not run.
   int lift_stayed_points = -1, lift_rose_points = -1, lift_lagged_points = -1;
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
@@ -325,7 +325,8 @@ const char* toString(GraspExecutionResult::Outcome outcome);
 /// support_band_m of the lowest one is tested in `after` at both places -- it fits where the
 /// surface seen at its pixel lies within fit_m of it along the view, is gone where that surface
 /// lies more than gone_m behind it (in front: occluded, no evidence). A point stayed when it
-/// fits where it was and is gone where the lift took it, rose for the converse.
+/// fits where it was and is gone where the lift took it, rose for the converse, lagged when it
+/// is gone from both.
 struct LiftEvidence {
   int stayed = 0, rose = 0;
   /// Points gone from where they were but not where the lift took them either: they moved less

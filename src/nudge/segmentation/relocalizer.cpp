@@ -432,13 +432,12 @@ RelocalizationResult relocalize(const PointCloud& hypothesis_old, const Organize
   refine_icp.trim_fraction = config.refine_trim_fraction;
   // The finalists are refined one after the other, each on all threads (its matches and its
   // ICP's neighbour searches split over the points): 3 finalists on 2 threads, one each, left a
-  // thread idle for a third of the refinement (push_analysis_bench: first push 1.17 -> 1.10 s).
+  // thread idle for a third of the refinement (docs/benchmarks.md, first push).
   refine_icp.num_threads = config.num_threads;
-  const int match_threads = config.num_threads;
   auto truncatedCost = [&](const Eigen::Isometry3d& X, std::vector<int>* keep) {
     const std::vector<PointMatch> m =
         matchToScene(hypothesis_old.transformed(X), scene_new.cloud, scene_tree,
-                     config.refine_max_distance_m, match_config, match_threads);
+                     config.refine_max_distance_m, match_config, config.num_threads);
     double cost = 0.0;
     if (keep) keep->clear();
     for (int i = 0; i < n; ++i) {
