@@ -282,6 +282,114 @@ TEST_F(GraspInWorldTest, LiftCheckTellsARisenObjectFromOneThatStayed) {
   EXPECT_LT(r.lift_lagged_points, 0.1 * r.lift_rose_points);  // held upright: all rose the lift
   EXPECT_NE(r.message.find("lift check"), std::string::npos);
   EXPECT_EQ(checkLift(RgbdFrame{}, can, {0, 0, 0.1}, 0.01, 0.02, 0.015).stayedShare(), -1.0);
+  // The contact test: the surface grown from the jaws is the can alone, its low point the lift
+  // higher (less the hidden rim of its bottom).
+  EXPECT_GT(r.lift_contact_grown, 100);
+  EXPECT_EQ(r.lift_contact_support, 0);
+  EXPECT_GT(r.lift_low_rise_m, 0.08) << r.message;
+  EXPECT_LT(r.lift_low_rise_m, 0.11) << r.message;
+}
+
+// The contact test's evidence (liftContact) on frames rendered with the can where the test puts
+// it: standing where it was (the jaws around it, no lift), the surface grown from the jaws runs
+// down its side onto the table; lying and lifted 10 cm, it is bounded by depth jumps and its low
+// point is 10 cm higher (measured 11.2 cm: the lying can's lowest line is hidden); lifted and
+// turned 55 deg about the jaws 2 cm from one end, its far end hangs lower: its low point rose
+// 6.0 cm, below the 0.7 of the lift the executor asks (at 35 deg: 7.6 cm; at 45: 6.9). With
+// planned points on the jaws' half of the can only, the depth change against the frame before
+// the lift carries the growth to the far end.
+TEST_F(GraspInWorldTest, ContactTestTellsAnObjectClearOfItsSupportFromOneResting) {
+  const std::vector<Eigen::Vector3f> standing = verticesW(can_);
+  sim::SimRobot robot(*world_);
+  sim::SimCamera camera(*world_);
+  robot.lookAt(centre_);
+  robot.wait(2.0);
+  const double step = 0.006, fit = 0.01, band = 0.015;
+  // The closing axis: horizontal, across the view (the can lying below lies along the view's x).
+  Eigen::Vector3d across_view = camera.capture().X_WC.linear().col(0);
+  across_view.z() = 0;
+  const Eigen::Vector3d closing = Eigen::Vector3d::UnitZ().cross(across_view.normalized());
+  const LiftContact rests =
+      liftContact(camera.capture(), nullptr, standing, Eigen::Vector3d::Zero(), centre_, closing, 60.0, 0.02, 0.055, fit, step,
+                  0.2, band);
+  EXPECT_GT(rests.seeds, 50);
+  EXPECT_GE(rests.at_support, 20);
+  EXPECT_LT(rests.low_rise_m, band);
+
+  // Lying across the view (along the camera's horizontal x) on the table, where it stood: the
+  // camera sees it from the side, both ends in view.
+  const RgbdFrame view = camera.capture();
+  Eigen::Vector3d across = view.X_WC.linear().col(0);
+  across.z() = 0;
+  across.normalize();
+  const double table_z = centre_.z() - (top_z_ - centre_.z());
+  const double half_length = top_z_ - centre_.z();
+  Eigen::Isometry3d lying = can_.X_WO;
+  lying.linear() =
+      Eigen::Quaterniond::FromTwoVectors(Eigen::Vector3d::UnitZ(), across).toRotationMatrix() *
+      can_.X_WO.linear();
+  auto centreAt = [&](const Eigen::Isometry3d& X) {
+    return X * (can_.X_WO.inverse() * centre_);
+  };
+  lying.translation() += centre_ - centreAt(lying);
+  const std::vector<Eigen::Vector3d> vertices = readObj(can_.asset.visual).vertices;
+  double low = 1e9;
+  for (const Eigen::Vector3d& v : vertices) low = std::min(low, (lying * v).z());
+  lying.translation().z() += table_z - low;
+  std::vector<Eigen::Vector3f> object_W;
+  for (const Eigen::Vector3d& v : vertices) object_W.push_back((lying * v).cast<float>());
+  const Eigen::Vector3d lift(0, 0, 0.10);
+  // The jaws 2 cm in from one end, the closing axis horizontal across the can.
+  const Eigen::Vector3d jaws = centreAt(lying) - (half_length - 0.02) * across + lift;
+
+  Eigen::Isometry3d lifted = lying;
+  lifted.translation() += lift;
+  world_->setObjectPose(can_.instance, lifted);
+  const LiftContact clear =
+      liftContact(camera.capture(), nullptr, object_W, lift, jaws, closing, 60.0, 0.02, 0.04, fit, step, 0.2, band);
+  EXPECT_GT(clear.seeds, 20);
+  EXPECT_EQ(clear.at_support, 0);
+  EXPECT_NEAR(clear.low_rise_m, 0.10, 0.015);
+
+  // Turned about the closing axis through the jaws: the far end goes down.
+  Eigen::Isometry3d turn = Eigen::Isometry3d::Identity();
+  turn.linear() =
+      Eigen::AngleAxisd(55.0 * M_PI / 180.0, Eigen::Vector3d::UnitZ().cross(across)).toRotationMatrix();
+  turn.translation() = jaws - turn.linear() * jaws;
+  world_->setObjectPose(can_.instance, turn * lifted);
+  const LiftContact turned =
+      liftContact(camera.capture(), nullptr, object_W, lift, jaws, closing, 60.0, 0.02, 0.04, fit, step, 0.2, band);
+  EXPECT_GT(turned.seeds, 20);
+  EXPECT_GT(turned.grown, 2 * turned.seeds);  // the growth reached the far end
+  EXPECT_LT(turned.low_rise_m, 0.7 * lift.z());
+  EXPECT_GT(turned.low_rise_m, 0.02);
+  // Planned points on the jaws' half only (a partial segmentation): the turned poses of that
+  // half do not reach the far end, the depth change the lift made there does.
+  std::vector<Eigen::Vector3f> near_half;
+  for (const Eigen::Vector3f& p : object_W)
+    if ((p.cast<double>() - centreAt(lying)).dot(across) < 0.0) near_half.push_back(p);
+  world_->setObjectPose(can_.instance, lying);
+  const RgbdFrame closed = camera.capture();
+  world_->setObjectPose(can_.instance, turn * lifted);
+  const RgbdFrame after_turn = camera.capture();
+  const LiftContact half_alone = liftContact(after_turn, nullptr, near_half, lift, jaws, closing,
+                                             60.0, 0.02, 0.04, fit, step, 0.2, band);
+  const LiftContact half_changed = liftContact(after_turn, &closed, near_half, lift, jaws, closing,
+                                               60.0, 0.02, 0.04, fit, step, 0.2, band);
+  EXPECT_GT(half_changed.grown, half_alone.grown);
+  EXPECT_LT(half_changed.low_rise_m, half_alone.low_rise_m - 0.01);  // measured 6.8 / 8.1 cm
+  ::testing::Test::RecordProperty("half_alone_low_rise_m", std::to_string(half_alone.low_rise_m));
+  ::testing::Test::RecordProperty("half_changed_low_rise_m", std::to_string(half_changed.low_rise_m));
+  ::testing::Test::RecordProperty("clear_low_rise_m", std::to_string(clear.low_rise_m));
+  ::testing::Test::RecordProperty("turned_low_rise_m", std::to_string(turned.low_rise_m));
+
+  EXPECT_EQ(liftContact(RgbdFrame{}, nullptr, object_W, lift, jaws, closing, 60.0, 0.02, 0.055, fit, step, 0.2, band).grown, 0);
+  GraspExecutorConfig bad;
+  bad.lift_min_low_rise_fraction = 1.5;
+  EXPECT_NE(bad.validate().find("lift_min_low_rise_fraction"), std::string::npos);
+  bad = GraspExecutorConfig{};
+  bad.lift_contact_max_step_m = 0.0;
+  EXPECT_NE(bad.validate().find("lift_contact_max_step_m"), std::string::npos);
 }
 
 // Jaws that hold something the planned points do not follow: the grasp closes on the soup can,

@@ -2,11 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <optional>
 #include <sstream>
 
 #include "nudge/core/check.hpp"
 #include "nudge/core/rng.hpp"
+#include "nudge/geometry/kdtree.hpp"
+#include "nudge/geometry/point_cloud.hpp"
 
 namespace nudge::robot {
 namespace {
@@ -291,6 +294,115 @@ LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f
   return e;
 }
 
+/// The held surface's low point is its kLowRank-th lowest cell (a few stray cells at its border
+/// do not set it).
+constexpr std::size_t kLowRank = 5;
+/// The turns about the closing axis the contact test allows for, in steps of this [deg].
+constexpr double kTurnStepDeg = 5.0;
+
+LiftContact liftContact(const RgbdFrame& after, const RgbdFrame* before,
+                        const std::vector<Eigen::Vector3f>& object_W, const Eigen::Vector3d& lift_W, const Eigen::Vector3d& jaws_W,
+                        const Eigen::Vector3d& axis_W, double max_turn_deg, double member_m,
+                        double seed_radius_m, double fit_m, double max_step_m, double reach_m,
+                        double support_band_m) {
+  LiftContact c;
+  if (object_W.empty() || after.depth_m.empty() || after.depth_m.type() != CV_32FC1 ||
+      !(axis_W.norm() > 0.0))
+    return c;
+  float lowest = object_W.front().z();
+  std::vector<Eigen::Vector3f> lifted;
+  lifted.reserve(object_W.size());
+  for (const Eigen::Vector3f& p : object_W) {
+    lowest = std::min(lowest, p.z());
+    lifted.push_back(p + lift_W.cast<float>());
+  }
+  const float support_top = lowest + static_cast<float>(support_band_m);
+  CloudConfig cloud_config;
+  cloud_config.pixel_stride = 2;
+  const OrganizedCloud scene = makeOrganizedCloud(after, cloud_config);
+  const Eigen::Vector3f jaws = jaws_W.cast<float>();
+  const Eigen::Vector3f& jaws_f = jaws;
+  const KdTree3f model(std::move(lifted));
+  const KdTree3f original(object_W);
+  // The poses the held object can have taken: lifted, then turned about the closing axis
+  // through the jaws by up to max_turn_deg either way.
+  std::vector<Eigen::Matrix3f> turns_back;
+  const Eigen::Vector3f axis = axis_W.normalized().cast<float>();
+  const int steps = static_cast<int>(std::floor(max_turn_deg / kTurnStepDeg));
+  for (int k = -steps; k <= steps; ++k)
+    turns_back.push_back(
+        Eigen::AngleAxisf(static_cast<float>(-k * kTurnStepDeg * M_PI / 180.0), axis).toRotationMatrix());
+  const auto member2 = static_cast<float>(member_m * member_m);
+  auto changedAt = [&](const Eigen::Vector2i& px) {
+    if (before == nullptr || before->depth_m.size() != after.depth_m.size() ||
+        before->depth_m.type() != CV_32FC1)
+      return false;
+    const float a = after.depth_m.at<float>(px.y(), px.x());
+    const float b = before->depth_m.at<float>(px.y(), px.x());
+    return a > 0.0f && b > 0.0f && std::abs(a - b) > static_cast<float>(fit_m);
+  };
+  const Eigen::Vector3f lift = lift_W.cast<float>();
+  auto onSweptObject = [&](const Eigen::Vector3f& p) {
+    for (const Eigen::Matrix3f& R : turns_back) {
+      const KdNeighbor nb = original.nearest(jaws_f + R * (p - jaws_f) - lift);
+      if (nb.index >= 0 && nb.sq_dist <= member2) return true;
+    }
+    return false;
+  };
+  const auto seed_r2 = static_cast<float>(seed_radius_m * seed_radius_m);
+  const auto fit2 = static_cast<float>(fit_m * fit_m);
+  const std::size_t n = scene.cloud.size();
+  std::vector<float> dist(n, std::numeric_limits<float>::infinity());
+  std::vector<int> queue;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3f& p = scene.cloud.points_W[i];
+    if ((p - jaws).squaredNorm() > seed_r2 || p.z() <= support_top) continue;
+    const KdNeighbor nb = model.nearest(p);
+    if (nb.index < 0 || nb.sq_dist > fit2) continue;
+    dist[i] = 0.0f;
+    queue.push_back(static_cast<int>(i));
+  }
+  c.seeds = static_cast<int>(queue.size());
+  const auto step2 = static_cast<float>(max_step_m * max_step_m);
+  for (std::size_t head = 0; head < queue.size(); ++head) {
+    const auto i = static_cast<std::size_t>(queue[head]);
+    ++c.grown;
+    const Eigen::Vector3f& p = scene.cloud.points_W[i];
+    if (p.z() <= support_top) {
+      ++c.at_support;
+      continue;
+    }
+    const int col = scene.cloud.pixels[i].x() / scene.stride;
+    const int row = scene.cloud.pixels[i].y() / scene.stride;
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc) {
+        const int cc = col + dc, r = row + dr;
+        if ((dr == 0 && dc == 0) || cc < 0 || r < 0 || cc >= scene.width || r >= scene.height)
+          continue;
+        const int j = scene.at(cc, r);
+        if (j < 0) continue;
+        const auto sj = static_cast<std::size_t>(j);
+        const float d2 = (scene.cloud.points_W[sj] - p).squaredNorm();
+        if (d2 > step2) continue;
+        const float d = dist[i] + std::sqrt(d2);
+        if (d > reach_m || !std::isinf(dist[sj])) continue;
+        dist[sj] = d;
+        // A cell the lift did not change that cannot be the object is a neighbour it touches.
+        if (!changedAt(scene.cloud.pixels[sj]) && !onSweptObject(scene.cloud.points_W[sj])) continue;
+        queue.push_back(j);
+      }
+  }
+  if (!queue.empty()) {
+    std::vector<float> z;
+    z.reserve(queue.size());
+    for (int q : queue) z.push_back(scene.cloud.points_W[static_cast<std::size_t>(q)].z());
+    const std::size_t k = std::min<std::size_t>(kLowRank, z.size() - 1);
+    std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(k), z.end());
+    c.low_rise_m = static_cast<double>(z[k]) - static_cast<double>(lowest);
+  }
+  return c;
+}
+
 Eigen::Isometry3d meanPose(const std::vector<Eigen::Isometry3d>& poses) {
   Eigen::Isometry3d mean = Eigen::Isometry3d::Identity();
   if (poses.empty()) return mean;
@@ -345,6 +457,14 @@ std::string GraspExecutorConfig::validate() const {
   if (!(lift_max_stayed_share >= 0 && lift_max_stayed_share < 1))
     return fault(t, "lift_max_stayed_share", lift_max_stayed_share, "in [0, 1)");
   if (!(lift_min_points >= 1)) return fault(t, "lift_min_points", lift_min_points, ">= 1");
+  if (!positive(lift_contact_max_step_m))
+    return fault(t, "lift_contact_max_step_m", lift_contact_max_step_m, "> 0 and finite");
+  if (!(lift_contact_max_turn_deg >= 0 && lift_contact_max_turn_deg <= 180))
+    return fault(t, "lift_contact_max_turn_deg", lift_contact_max_turn_deg, "in [0, 180]");
+  if (!positive(lift_contact_member_m))
+    return fault(t, "lift_contact_member_m", lift_contact_member_m, "> 0 and finite");
+  if (!(lift_min_low_rise_fraction >= 0 && lift_min_low_rise_fraction <= 1))
+    return fault(t, "lift_min_low_rise_fraction", lift_min_low_rise_fraction, "in [0, 1]");
   if (!positive(object_gone_m)) return fault(t, "object_gone_m", object_gone_m, "> 0 and finite");
   if (!(object_lost_share > 0 && object_lost_share <= 1))
     return fault(t, "object_lost_share", object_lost_share, "in (0, 1]");
@@ -579,6 +699,10 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
     return abandon(GraspExecutionResult::Outcome::kClosedOnNothing,
                    "the jaws closed on nothing (" + mm(result.closed_width_m) + ")");
   const Eigen::Isometry3d closed_at = robot.sense().X_WG;
+  // The contact test compares the frame after the hold with this one.
+  std::optional<RgbdFrame> closed_frame;
+  if (config.verify_lift_contact && config.vision && !target.object_W.empty())
+    closed_frame = camera.capture();
   Eigen::Isometry3d lifted = X_WG;
   lifted.translation().z() += config.lift_m;
   move(lifted, config.lift_speed_m_per_s, std::numeric_limits<double>::infinity());
@@ -606,6 +730,35 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
       return abandon(GraspExecutionResult::Outcome::kNotLifted, os.str());
     }
   }
+  // The contact test: does the object still rest on its support somewhere?
+  if (config.verify_lift_contact && config.vision && !target.object_W.empty()) {
+    const Eigen::Vector3d lift_W = after_hold.X_WG.translation() - closed_at.translation();
+    const LiftContact c = liftContact(
+        camera.capture(), closed_frame ? &*closed_frame : nullptr, target.object_W, lift_W,
+        after_hold.X_WG.translation(),
+        after_hold.X_WG.linear().col(1), config.lift_contact_max_turn_deg,
+        config.lift_contact_member_m, 0.5 * result.held_width_m + config.lift_gone_m, config.lift_fit_m,
+        config.lift_contact_max_step_m, 2.0 * target.object_extent_m, config.lift_support_band_m);
+    result.lift_contact_grown = c.grown;
+    result.lift_contact_support = c.at_support;
+    result.lift_low_rise_m = c.low_rise_m;
+    const bool touches = c.at_support >= config.lift_min_points;
+    const bool low = c.grown >= config.lift_min_points &&
+                     c.low_rise_m < config.lift_min_low_rise_fraction * lift_W.z();
+    if (touches || low) {
+      move(closed_at, config.lift_speed_m_per_s, config.transit_max_force_N);
+      std::ostringstream os;
+      os << "held at " << mm(result.held_width_m) << ", but the object did not rise with the hand: "
+         << "the surface grown from the jaws over " << c.grown << " cells ";
+      if (touches)
+        os << "reached its support at " << c.at_support;
+      else
+        os << "reaches down to " << mm(c.low_rise_m) << " above where the object stood (the hand rose "
+           << mm(lift_W.z()) << ")";
+      os << "; set down";
+      return abandon(GraspExecutionResult::Outcome::kNotLifted, os.str());
+    }
+  }
   result.outcome = GraspExecutionResult::Outcome::kHeld;
   std::ostringstream os;
   os << "held at " << mm(result.held_width_m) << " after " << result.corrections
@@ -616,6 +769,10 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   if (result.lift_stayed_points >= 0)
     os << "; lift check: " << result.lift_rose_points << " points rose, " << result.lift_stayed_points
        << " stayed, " << result.lift_lagged_points << " lagged";
+  if (result.lift_contact_grown >= 0)
+    os << "; contact test: " << result.lift_contact_grown << " cells grown from the jaws, "
+       << result.lift_contact_support << " at the support, its low point "
+       << mm(result.lift_low_rise_m) << " above where the object stood";
   result.message = os.str();
   return result;
 }

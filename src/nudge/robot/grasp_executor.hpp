@@ -189,16 +189,15 @@ struct GraspExecutorConfig {
   /// points (GraspTarget::object_W) where they were and where the hand's lift took them
   /// (checkLift()); when more than lift_max_stayed_share of the points that tell the two apart
   /// stayed, the hand sets the object down, opens and backs off: kNotLifted. Needs vision and the
-  /// object's points; with fewer than lift_min_points decisive points the jaws decide. Limit: an
-  /// object that swings about the closing axis still counts as lifted, since its points near the
-  /// jaws rose -- YCB heap 3's lying sugar box, gripped at one end, hung from the jaws with its
-  /// centre 2.7 cm higher (9 of 497 decisive points stayed), heap 5's bleach bottle 4.5 cm (43 of
-  /// 414); the ground truth calls both not lifted (eval pipeline: rise >= half the lift). The
-  /// lagged points (gone from both places: they moved less than the hand) do not tell them apart
-  /// either: 112 of 609 decisive-or-lagged points on heap 3 and 402 of 816 on heap 5, but 546
-  /// of 1567 on heap 13, whose bleach bottle rose 10.6 cm turned in the jaws (heap 4's box: 10
-  /// of 1111); they are reported, not used. Telling a swing needs the object's pose after the
-  /// lift (a registration of its points), not a shift by the hand's motion.
+  /// object's points; with fewer than lift_min_points decisive points the jaws decide. An object
+  /// that swings about the closing axis passes this test, since its points near the jaws rose --
+  /// YCB heap 3's lying sugar box, gripped at one end, hung from the jaws with its centre 2.7 cm
+  /// higher (9 of 497 decisive points stayed), heap 5's bleach bottle 4.5 cm (43 of 414); the
+  /// ground truth calls both not lifted (eval pipeline: rise >= half the lift). The lagged points
+  /// (gone from both places: they moved less than the hand) do not tell them apart either: 112
+  /// of 609 decisive-or-lagged points on heap 3 and 402 of 816 on heap 5, but 546 of 1567 on
+  /// heap 13, whose bleach bottle rose 10.6 cm turned in the jaws (heap 4's box: 10 of 1111);
+  /// they are reported, not used. The contact test below catches the swings.
   /// 0.5: most of the evidence says the object stayed.
   bool verify_lift = true;
   double lift_fit_m = 0.01;   ///< a point fits the surface seen within this along the view [m]
@@ -208,6 +207,38 @@ struct GraspExecutorConfig {
   double lift_support_band_m = 0.015;
   double lift_max_stayed_share = 0.5;
   int lift_min_points = 20;
+  /// (Beyond the thesis) The contact test, after the stayed test: an object that turns or slides
+  /// in the jaws until its far end rests on the table again (YCB heaps 3 and 5, above) rose near
+  /// the jaws only. In the frame after the hold, the surface is grown from the held object's
+  /// points between the jaws (within half the held width plus lift_gone_m of the jaws' centre,
+  /// and within lift_fit_m of the object's points moved by the lift)
+  /// over links of at most lift_contact_max_step_m between neighbouring cells -- the way the
+  /// segmentation's extension follows one surface and stops at the depth jump to another
+  /// (SegmenterConfig::extension_max_step_m) -- for up to twice the object's extent
+  /// (liftContact()). An object lifted clear of its support is bounded by depth jumps all
+  /// round; when the growth reaches lift_min_points cells no higher than
+  /// lift_support_band_m above where the object's lowest point was, the object still touches
+  /// its support, and it is set down: kNotLifted.
+  bool verify_lift_contact = true;
+  double lift_contact_max_step_m = 0.006;
+  /// The growth keeps to the object: a cell joins only when the lift changed its depth (by more
+  /// than lift_fit_m, against a frame taken when the jaws had closed) or it lies within
+  /// lift_contact_member_m of the object's points lifted and turned about the closing axis
+  /// through the jaws by at most lift_contact_max_turn_deg (5-deg steps) -- so it does not run
+  /// down a neighbour the held object touches (YCB heap 22: a foam brick lifted beside a
+  /// standing box led the growth to the table), and still follows a swung object whose far end
+  /// the planned points miss (heap 3: the sugar box's, 2 cm of it in the swept poses alone).
+  double lift_contact_max_turn_deg = 60.0;
+  double lift_contact_member_m = 0.02;
+  /// ... and when the grown surface's low point rose less than this fraction of the hand's lift
+  /// above where the object's lowest point was, the object turned or slid in the jaws and rests
+  /// on something -- a neighbour, if not the table -- or hangs far below the jaws: set down too.
+  /// Measured (fraction of the 10-cm lift): heap 3's sugar box, resting on a neighbour with the
+  /// jaws at its other end (truth: centre 2.7 cm higher), 0.50; heap 5's bleach bottle (4.5 cm),
+  /// 0.64; heap 13's bottle, turned in the jaws but clear of the table (10.6 cm), 0.80; heap
+  /// 4's box (lifted) 0.85. A rigid lift raises the low point by the whole lift; 0.7 lets
+  /// the far end of a turned object drop 3 cm.
+  double lift_min_low_rise_fraction = 0.7;
   /// How far the true hand may be from where proprioception puts it [m] (calibration and
   /// kinematic error): widens GraspTarget::first_contact_m. 3 cm: above the 2 cm of the forced
   /// evaluation and the 1 cm of the default world.
@@ -298,6 +329,10 @@ struct GraspExecutionResult {
   /// The lift check (GraspExecutorConfig::verify_lift): points that stayed / rose / lagged
   /// (LiftEvidence); -1 if the check did not run.
   int lift_stayed_points = -1, lift_rose_points = -1, lift_lagged_points = -1;
+  /// The contact test (GraspExecutorConfig::verify_lift_contact): cells of the held surface
+  /// grown from the jaws, and of them the ones at the support (LiftContact); -1 if it did not run.
+  int lift_contact_grown = -1, lift_contact_support = -1;
+  double lift_low_rise_m = std::numeric_limits<double>::quiet_NaN();  ///< LiftContact::low_rise_m
   int frames = 0;             ///< frames the monitor checked
   int ignored_far = 0;        ///< visual collisions ignored before first contact was possible
   int unconfirmed = 0;        ///< visual detections not confirmed by the next frame(s)
@@ -338,6 +373,28 @@ struct LiftEvidence {
 LiftEvidence checkLift(const RgbdFrame& after, const std::vector<Eigen::Vector3f>& object_W,
                        const Eigen::Vector3d& lift_W, double fit_m, double gone_m,
                        double support_band_m);
+
+/// The contact test's evidence (GraspExecutorConfig::verify_lift_contact) in the frame `after`
+/// a lift that moved the hand by `lift_W`, for an object whose points were at `object_W`: the
+/// seeds are the frame's points (stride-2 grid) within seed_radius_m of the jaws' centre
+/// `jaws_W` and within fit_m of a point of object_W moved by lift_W; from them the surface is
+/// grown breadth-first over 8-neighbour links no longer than max_step_m up to a path length of
+/// reach_m, a reached cell joining only when the lift changed it -- its depth in `after` and in
+/// `before` (the frame when the jaws had closed; nullptr: none) differ by more than fit_m -- or
+/// it lies within member_m of object_W moved by lift_W and turned about `axis_W` through jaws_W
+/// by some angle in [-max_turn_deg, max_turn_deg] (5-deg steps). `grown` counts the cells reached (seeds included), `at_support` those no higher
+/// than support_band_m above the lowest point of object_W (the growth does not go on from them).
+struct LiftContact {
+  int seeds = 0, grown = 0, at_support = 0;
+  /// Height of the grown surface's low point (its 5th lowest cell) above the lowest point of
+  /// object_W [m]; NaN when nothing was grown.
+  double low_rise_m = std::numeric_limits<double>::quiet_NaN();
+};
+LiftContact liftContact(const RgbdFrame& after, const RgbdFrame* before,
+                        const std::vector<Eigen::Vector3f>& object_W, const Eigen::Vector3d& lift_W, const Eigen::Vector3d& jaws_W,
+                        const Eigen::Vector3d& axis_W, double max_turn_deg, double member_m,
+                        double seed_radius_m, double fit_m, double max_step_m, double reach_m,
+                        double support_band_m);
 
 /// Executes `target` (header comment). The hand is left lifted and holding on success; on every
 /// other outcome the jaws are opened and the hand raised from the object. Every loop is bounded
