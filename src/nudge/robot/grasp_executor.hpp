@@ -233,11 +233,14 @@ struct GraspExecutorConfig {
   /// ... and when the grown surface's low point rose less than this fraction of the hand's lift
   /// above where the object's lowest point was, the object turned or slid in the jaws and rests
   /// on something -- a neighbour, if not the table -- or hangs far below the jaws: set down too.
-  /// Measured (fraction of the 10-cm lift): heap 3's sugar box, resting on a neighbour with the
-  /// jaws at its other end (truth: centre 2.7 cm higher), 0.50; heap 5's bleach bottle (4.5 cm),
-  /// 0.64; heap 13's bottle, turned in the jaws but clear of the table (10.6 cm), 0.80; heap
-  /// 4's box (lifted) 0.85. A rigid lift raises the low point by the whole lift; 0.7 lets
-  /// the far end of a turned object drop 3 cm.
+  /// Measured (the low point's rise as a fraction of the 10-cm lift): heap 3's sugar box,
+  /// resting on a neighbour with the jaws at its other end (truth: centre 2.7 cm higher), 0.61:
+  /// set down (the next object lifts); heap 13's bleach bottle, turned in the jaws but clear of
+  /// the table (10.6 cm), 0.85; heap 22's foam brick lifted beside a standing box, 0.86; heap 5's
+  /// bleach bottle, which had swung (4.5 cm), is set down twice and lifted by the third
+  /// candidate, 0.99. Before the growth kept to changed or reachable cells it went on to
+  /// heap 3's neighbour (0.50) and down heap 22's (a false not-lifted). A rigid lift raises the
+  /// low point by the whole lift; 0.7 lets the far end of a turned object drop 3 cm.
   double lift_min_low_rise_fraction = 0.7;
   /// How far the true hand may be from where proprioception puts it [m] (calibration and
   /// kinematic error): widens GraspTarget::first_contact_m. 3 cm: above the 2 cm of the forced
