@@ -321,7 +321,6 @@ LiftContact liftContact(const RgbdFrame& after, const RgbdFrame* before,
   cloud_config.pixel_stride = 2;
   const OrganizedCloud scene = makeOrganizedCloud(after, cloud_config);
   const Eigen::Vector3f jaws = jaws_W.cast<float>();
-  const Eigen::Vector3f& jaws_f = jaws;
   const KdTree3f model(std::move(lifted));
   const KdTree3f original(object_W);
   // The poses the held object can have taken: lifted, then turned about the closing axis
@@ -344,7 +343,7 @@ LiftContact liftContact(const RgbdFrame& after, const RgbdFrame* before,
   const Eigen::Vector3f lift = lift_W.cast<float>();
   auto onSweptObject = [&](const Eigen::Vector3f& p) {
     for (const Eigen::Matrix3f& R : turns_back) {
-      const KdNeighbor nb = original.nearest(jaws_f + R * (p - jaws_f) - lift);
+      const KdNeighbor nb = original.nearest(jaws + R * (p - jaws) - lift);
       if (nb.index >= 0 && nb.sq_dist <= member2) return true;
     }
     return false;
@@ -712,9 +711,10 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   if (result.held_width_m <= config.min_held_width_m)
     return abandon(GraspExecutionResult::Outcome::kDropped,
                    "the object slipped out during the lift (" + mm(result.held_width_m) + ")");
+  // How far the hand rose with the object, for the lift check and the contact test.
+  const Eigen::Vector3d lift_W = after_hold.X_WG.translation() - closed_at.translation();
   // The lift check: did the object rise with the hand?
   if (config.verify_lift && config.vision && !target.object_W.empty()) {
-    const Eigen::Vector3d lift_W = after_hold.X_WG.translation() - closed_at.translation();
     const LiftEvidence e = checkLift(camera.capture(), target.object_W, lift_W, config.lift_fit_m,
                                      config.lift_gone_m, config.lift_support_band_m);
     result.lift_stayed_points = e.stayed;
@@ -732,7 +732,6 @@ GraspExecutionResult executeGrasp(Robot& robot, Camera& camera, const HandGeomet
   }
   // The contact test: does the object still rest on its support somewhere?
   if (config.verify_lift_contact && config.vision && !target.object_W.empty()) {
-    const Eigen::Vector3d lift_W = after_hold.X_WG.translation() - closed_at.translation();
     const LiftContact c = liftContact(
         camera.capture(), closed_frame ? &*closed_frame : nullptr, target.object_W, lift_W,
         after_hold.X_WG.translation(),
