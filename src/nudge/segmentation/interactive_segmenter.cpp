@@ -1,9 +1,10 @@
 #include "nudge/segmentation/interactive_segmenter.hpp"
 
 #include <algorithm>
-#include <limits>
 #include <chrono>
 #include <cmath>
+#include <limits>
+#include <optional>
 #include <sstream>
 #include <unordered_set>
 
@@ -293,6 +294,14 @@ bool onExcluded(const KdTree3f* excluded, double radius_m, double share,
   return near >= share * static_cast<double>(points_W.size());
 }
 
+/// The motion matched well but moved the points less than the motion threshold (§3.3.4): the
+/// object stayed, or moved by the noise.
+bool smallMotion(const VerificationResult& v, const VerificationConfig& vc) {
+  return v.motion_m < vc.min_motion_m && v.matched_fraction >= vc.min_matched_fraction &&
+         v.mean_cartesian_error_m <= vc.max_mean_cartesian_error_m &&
+         v.mean_color_error <= vc.max_mean_color_error;
+}
+
 }  // namespace
 
 bool InteractiveSegmenter::isExcluded(const TrackedHypothesis& t) const {
@@ -386,6 +395,21 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     std::vector<int> candidates;       // scene indices
   };
   std::vector<Work> work(tracks_.size());
+  // A confirmed hypothesis whose search found no motion that verifies, while ICP from its old
+  // pose (converged or not) ended on a small motion that matches well: it stayed, or moved by
+  // less than the motion threshold. The search goes on from the old pose to the best match it
+  // finds elsewhere in the scene -- in a heap often a place of like colour that did not change --
+  // and its rejection would otherwise drop an object this push merely did not move.
+  const auto stayedAtOld = [&](Work& w, const ColoredIcpResult& at_old,
+                               const std::optional<VerificationResult>& at_old_v) {
+    if (!at_old_v || !smallMotion(*at_old_v, config_.verification)) return;
+    w.small_motion = true;
+    w.u.X_new_old = at_old.X_target_source;
+    w.u.translation_m = at_old_v->translation_m;
+    w.u.rotation_deg = at_old_v->rotation_deg;
+    w.u.reason += "; but ICP from the old pose matched it with a small motion (" +
+                  std::to_string(at_old_v->motion_m) + " m)";
+  };
   std::vector<Eigen::Isometry3d> motions;  // verified motions of this push, for the hints
   int searches = 0;                         // global searches spent on unconfirmed hypotheses
   double reloc_ms = 0.0, refine_ms = 0.0;
@@ -452,6 +476,9 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       continue;
     }
     ColoredIcpResult at_old;
+    // The old pose's verification, for a confirmed hypothesis whose search then finds no motion
+    // that verifies: it tells whether the object stayed (stayedAtOld below).
+    std::optional<VerificationResult> at_old_v;
     if (!have) {
       if (t.num_confirmed <= 0) ++searches;
       // §3.3.3 checks the old position first. From there ICP may land on the moved object
@@ -463,28 +490,40 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       ColoredIcpConfig old_icp = reloc_config.icp;
       old_icp.num_threads = config_.num_threads;
       at_old = target.align(source, Eigen::Isometry3d::Identity(), old_icp);
-      if (at_old.converged) {
+      if (at_old.converged || t.num_confirmed > 0) {
         VerificationResult vo = verifyMotion(source, at_old.X_target_source, scene, scene_tree,
                                              changed, vcfg, config_.num_threads);
-        if (vo.verified) {
+        if (at_old.converged && vo.verified) {
           X = at_old.X_target_source;
           v = std::move(vo);
           have = true;
           w.u.from_old_pose = true;
+        } else if (t.num_confirmed > 0) {
+          at_old_v = std::move(vo);
         }
       }
     }
     if (!have) {
       const RelocalizationResult r = relocalize(source, scene, target, changed, push_direction_W,
                                                 reloc_config, rng, &scene_tree, &at_old);
-      if (!r.found) {
+      if (r.found) {
+        X = r.X_new_old;
+        v = verifyMotion(source, X, scene, scene_tree, changed, vcfg, config_.num_threads);
+      }
+      if ((!r.found || !v.verified) && at_old_v && at_old_v->verified) {
+        // A confirmed hypothesis the search could not place, where ICP from the old pose
+        // verified without converging: its motion is taken rather than losing the object (an
+        // unconverged one is not preferred to the search, see above, but beats nothing).
+        X = at_old.X_target_source;
+        v = *at_old_v;
+        w.u.from_old_pose = true;
+      } else if (!r.found) {
         reloc_ms += msSince(r0);
         w.u.status = HypothesisUpdate::Status::kNotFound;
         w.u.reason = "relocalization found nothing: " + r.message;
+        stayedAtOld(w, at_old, at_old_v);
         continue;
       }
-      X = r.X_new_old;
-      v = verifyMotion(source, X, scene, scene_tree, changed, vcfg, config_.num_threads);
     }
     reloc_ms += msSince(r0);
     auto f0 = std::chrono::steady_clock::now();
@@ -496,10 +535,8 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       w.u.status = HypothesisUpdate::Status::kRejected;
       w.u.reason = v.reason;
       const VerificationConfig& vc = config_.verification;
-      w.small_motion = v.motion_m < vc.min_motion_m &&
-                       v.matched_fraction >= vc.min_matched_fraction &&
-                       v.mean_cartesian_error_m <= vc.max_mean_cartesian_error_m &&
-                       v.mean_color_error <= vc.max_mean_color_error;
+      w.small_motion = smallMotion(v, vc);
+      if (!w.small_motion) stayedAtOld(w, at_old, at_old_v);
       continue;
     }
 
@@ -733,14 +770,20 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
         with = owner[s];
       }
     }
-    for (int s : w.candidates) shared += owner[s] >= 0 ? 1 : 0;
+    int with_candidates = -1;  // for the message: a hypothesis only its candidates overlap
+    for (int s : w.candidates) {
+      if (owner[s] < 0) continue;
+      ++shared;
+      with_candidates = owner[s];
+    }
     const std::size_t n = w.confirmed_scene.size() + w.candidates.size();
     if (static_cast<double>(shared) >= config_.merge_overlap * static_cast<double>(n)) {
       w.moved = false;
       w.u.status = HypothesisUpdate::Status::kOverlapped;
       std::ostringstream why;
       why << shared << " of its " << n << " points belong to hypothesis "
-          << (with >= 0 ? tracks_[with].id : -1) << " with more confirmed points";
+          << (with >= 0 ? tracks_[with].id : with_candidates >= 0 ? tracks_[with_candidates].id : -1)
+          << " with more confirmed points";
       // Both on one object when they moved alike: its points not yet in the other join it, so
       // that what either confirmed is kept (the thesis drops the smaller one).
       if (with >= 0 && sameMotion(w.u.X_new_old, work[with].u.X_new_old, tracks_[k].points)) {
