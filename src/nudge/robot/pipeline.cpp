@@ -412,8 +412,15 @@ ObjectAttempt runAttempt(Robot& robot, Camera& camera, const HandGeometry& hand,
           return distinctGrasps(*t, c, config.distinct_grasp_angle_deg, config.distinct_grasp_distance_m);
         }))
       continue;
-    if (!tried.empty())
+    if (!tried.empty()) {
       earlier += std::string(earlier.empty() ? "" : ", ") + toString(out.grasp.outcome);
+      // From where the last attempt backed off, low beside the object, the executor's transit to
+      // the next pregrasp pose would sweep the hand, turning, across the object and its
+      // neighbours (YCB heap 7: a top grasp given up, the tilted one after it blocked at 33 N
+      // on its way in). Every candidate starts as the first did: from the parking pose, above
+      // the heap.
+      robot.park();
+    }
     tried.push_back(&c);
     const GraspTarget target = GraspTarget::fromCandidate(c, out.grasp_input.object_W.points_W, out.gripper);
     out.grasp = executeGrasp(robot, camera, hand, target, config.executor, config.monitor);
