@@ -455,12 +455,36 @@ TEST(GraspPlanner, AHeavyBarIsNotGrippedFarFromItsCentre) {
            0.004, false);
   in.support_W = table();
   const GripperModel gripper;
-  const GraspPlan heavy = planGrasps(in, gripper);
+  GraspPlannerConfig strict;
+  strict.keep_not_holding = false;
+  const GraspPlan heavy = planGrasps(in, gripper, strict);
   EXPECT_EQ(heavy.status, GraspPlanStatus::kNoCandidate);
   EXPECT_NE(heavy.message.find("collide"), std::string::npos) << heavy.message;
   EXPECT_GT(heavy.num_not_holding, 0) << heavy.message;
   EXPECT_NEAR(heavy.estimated_mass_kg, 1000.0 * size.prod(), 0.1 * 1000.0 * size.prod());
   EXPECT_LE((heavy.estimated_com_W - c).norm(), 0.006);  // half a 1-cm column: the grid's phase
+  // By default the grasps the rule rejects are kept, ranked last: here there are only those, at
+  // the bar's free ends, each with more torque than the pads resist.
+  const GraspPlan kept = planGrasps(in, gripper);
+  ASSERT_EQ(kept.status, GraspPlanStatus::kPlanned) << kept.message;
+  EXPECT_NE(kept.message.find("ranked last"), std::string::npos) << kept.message;
+  for (const GraspCandidate& g : kept.candidates) {
+    EXPECT_FALSE(g.holds);
+    EXPECT_GE(std::abs(g.X_WG.translation().x() - c.x()), 0.09) << g.X_WG.translation().transpose();
+    EXPECT_GT(g.weight_torque_nm, 2.0 * gripper.pad_torsional_friction_m * gripper.grip_force_n);
+  }
+  // Without the walls the bar can be gripped at its middle: those grasps hold and come first.
+  GraspInput free_bar = in;
+  free_bar.scene_W = PointCloud();
+  const GraspPlan mixed = planGrasps(free_bar, gripper);
+  ASSERT_EQ(mixed.status, GraspPlanStatus::kPlanned) << mixed.message;
+  ASSERT_TRUE(mixed.best().holds) << mixed.message;
+  EXPECT_LE(std::abs(mixed.best().X_WG.translation().x() - c.x()), 0.03);
+  bool seen_not_holding = false;
+  for (const GraspCandidate& g : mixed.candidates) {
+    EXPECT_FALSE(seen_not_holding && g.holds) << "a holding grasp after one that does not hold";
+    seen_not_holding |= !g.holds;
+  }
 
   GraspPlannerConfig light;
   light.assumed_density_kg_m3 = 100.0;
@@ -482,7 +506,7 @@ TEST(GraspPlanner, AHeavyBarIsNotGrippedFarFromItsCentre) {
   // Too heavy for the pads' friction wherever it is gripped: 2 x 1.2 x 3 N < 0.9 kg x g.
   GripperModel weak;
   weak.grip_force_n = 3.0;
-  const GraspPlan slips = planGrasps(in, weak);
+  const GraspPlan slips = planGrasps(in, weak, strict);
   EXPECT_EQ(slips.status, GraspPlanStatus::kNoCandidate);
   EXPECT_NE(slips.message.find("weigh more than"), std::string::npos) << slips.message;
   weak.grip_force_n = 0.0;

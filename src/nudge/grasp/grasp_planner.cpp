@@ -693,6 +693,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   std::vector<int> slab;
   std::vector<Accepted> accepted;
   int num_antipodal = 0, num_in_aperture = 0, num_reachable = 0, num_holding = 0;
+  int num_collision_tested = 0;  // holding, and with keep_not_holding the others too
   int hit_plane = 0, hit_object = 0, hit_scene = 0;
   double narrowest_antipodal = kInf;
 
@@ -798,14 +799,17 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
         // The hold rule: the weight through the pads' friction, its torque about the closing axis
         // through their torsional friction.
         double torque = 0.0;
+        bool holds = true;
         if (hold_rule) {
           torque = std::abs((com - X_WG.translation()).cross(-weight_n * up).dot(o.R.col(1)));
           if (weight_n > max_weight_n || torque > max_torque_nm) {
             ++plan.num_not_holding;
-            continue;
+            if (!config.keep_not_holding) continue;
+            holds = false;
           }
         }
-        ++num_holding;
+        num_holding += holds ? 1 : 0;
+        ++num_collision_tested;
         // 6. Collisions of the swept gripper at the open width.
         const double width =
             std::min(gripper.max_width_m, contact_width + 2.0 * config.clearance_m);
@@ -885,17 +889,20 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
         c.tilt_deg = o.tilt_deg;
         c.min_obstacle_distance_m = min_obstacle;
         c.weight_torque_nm = torque;
+        c.holds = holds;
         accepted.push_back({c, X_WG.translation()});
       }
   }
   plan.num_accepted = static_cast<int>(accepted.size());
 
-  // ---- 8. Best first, near-duplicates skipped; grasps with less than clearance_m of room
-  // (min_clearance_m) only after every grasp with the full room, and among each, grasps with less
-  // than min_pad_inset_m of pad inside the object's outline after the others.
+  // ---- 8. Best first, near-duplicates skipped; grasps failing the hold rule (keep_not_holding)
+  // after every grasp that holds; among each, grasps with less than clearance_m of room
+  // (min_clearance_m) only after every grasp with the full room, and among each of those, grasps
+  // with less than min_pad_inset_m of pad inside the object's outline after the others.
   const double roomy_width = gripper.max_width_m - 2.0 * config.clearance_m;
   const auto tier = [&](const GraspCandidate& c) {
-    return 2 * (c.contact_width_m > roomy_width) + (c.pad_inset_m < config.min_pad_inset_m);
+    return 4 * !c.holds + 2 * (c.contact_width_m > roomy_width) +
+           (c.pad_inset_m < config.min_pad_inset_m);
   };
   std::stable_sort(accepted.begin(), accepted.end(), [&](const Accepted& a, const Accepted& b) {
     const int ta = tier(a.c), tb = tier(b.c);
@@ -922,7 +929,8 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
     os << plan.candidates.size() << " grasps kept of " << plan.num_accepted << " accepted, "
        << plan.num_evaluated << " evaluated (" << plan.num_not_antipodal << " not antipodal, "
        << plan.num_too_wide << " too wide, " << plan.num_unreachable << " unreachable, "
-       << plan.num_not_holding << " not holding, " << plan.num_colliding << " colliding)";
+       << plan.num_not_holding << (config.keep_not_holding ? " not holding (ranked last), " : " not holding, ")
+       << plan.num_colliding << " colliding)";
     if (plan.num_object_below_support > 0)
       os << "; " << plan.num_object_below_support << " object points below the support dropped";
     return finish(GraspPlanStatus::kPlanned, os.str());
@@ -942,7 +950,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
     os << "all " << num_in_aperture
        << " candidates within the aperture are unreachable (from below the support or from the "
           "far side of the object)";
-  } else if (num_holding == 0) {
+  } else if (num_collision_tested == 0) {
     os << "no grasp holds the object: its estimated " << plan.estimated_mass_kg << " kg (at "
        << config.assumed_density_kg_m3 << " kg/m^3) ";
     if (weight_n > max_weight_n)
@@ -952,9 +960,12 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
          << " reachable candidates (torque about the closing axis above " << max_torque_nm
          << " N m)";
   } else {
-    os << "all " << num_holding << " holding candidates collide (" << hit_scene
+    os << "all " << num_collision_tested << (config.keep_not_holding ? " reachable" : " holding")
+       << " candidates collide (" << hit_scene
        << " with the scene, " << hit_plane << " with the support plane, " << hit_object
        << " with the object on the approach)";
+    if (config.keep_not_holding && plan.num_not_holding > 0)
+      os << "; " << plan.num_not_holding << " of them fail the hold rule";
   }
   if (plan.num_object_below_support > 0)
     os << "; " << plan.num_object_below_support << " object points below the support dropped";

@@ -35,7 +35,8 @@
 //    the line between the contacts, outside the friction cone of half-angle atan(mu) about y_G,
 //    or fewer than min_patch_share_in_cone of a patch's points with their own normal inside it) ->
 //    too wide (contact width > max_width - 2 min_clearance_m) -> unreachable (see reachability below)
-//    -> not holding (the hold rule, GraspPlannerConfig::assumed_density_kg_m3) -> colliding.
+//    -> not holding (the hold rule, GraspPlannerConfig::assumed_density_kg_m3; only counted, and
+//    ranked last, with keep_not_holding) -> colliding.
 //    Antipodality is tested before the width so that an object too big for the hand is reported
 //    as such, not as "no antipodal pair" because of its corners.
 // 6. Collisions, at the open width (contact width + 2 clearance_m, at most max_width) over the whole straight approach
@@ -50,8 +51,9 @@
 //    and, for a top grasp, at mid-height; clearance = min(1, distance of the swept gripper to the
 //    nearest scene point / clearance_scale_m); plus w_t cos(tilt), a small preference for top-down
 //    approaches among otherwise equal grasps (weight_top_down).
-// 8. Best first (those with less than clearance_m of room after all others, then those with less
-//    than min_pad_inset_m of pad inside the object's outline after the others); near-duplicates of a better kept candidate (centre within
+// 8. Best first (those failing the hold rule after all others (keep_not_holding), then those
+//    with less than clearance_m of room, then those with less than min_pad_inset_m of pad inside
+//    the object's outline, each after the others); near-duplicates of a better kept candidate (centre within
 //    duplicate_distance_m, approach and closing axis within duplicate_angle_deg) are skipped;
 //    at most max_candidates are kept.
 //
@@ -122,6 +124,12 @@ struct GraspPlannerConfig {
   /// far from its centre turns in the jaws and stays on the table at one end (a lying bleach
   /// bottle gripped at its neck, YCB heaps 13 and 23). 0 turns the rule off.
   double assumed_density_kg_m3 = 1000.0;
+  /// Grasps the hold rule rejects are kept after every grasp it accepts (whatever their scores)
+  /// instead of dropped. The rule's density is an upper bound the robot cannot check by looking:
+  /// a hollow object has no grasp that passes it (YCB's pitcher weighs 0.18 kg and is estimated
+  /// at 2.5-2.8 kg, more than the pads hold anywhere), and the lift check tells whether a grasp
+  /// held. false drops them (the plan then fails with "no grasp holds the object").
+  bool keep_not_holding = true;
   double mass_cell_m = 0.01;  ///< column width of the volume estimate
   /// Coulomb friction between pad and object; the friction cone's half-angle is atan(mu).
   /// 0.5 (26.6 deg): rubber pads on cardboard or plastic give 0.6-1.0; the lower value leaves a
@@ -269,6 +277,8 @@ struct GraspCandidate {
   double min_obstacle_distance_m = 0;
   /// Torque of the estimated weight about the closing axis [N m] (the hold rule; 0 if off).
   double weight_torque_nm = 0;
+  /// Passes the hold rule (always, with the rule off); see GraspPlannerConfig::keep_not_holding.
+  bool holds = true;
 };
 
 enum class GraspPlanStatus { kPlanned, kNoCandidate, kBadInput };
@@ -286,7 +296,9 @@ struct GraspPlan {
   /// each stage (in the order of the header comment; each candidate counts once).
   int num_evaluated = 0, num_too_wide = 0, num_colliding = 0, num_unreachable = 0,
       num_not_antipodal = 0;
-  int num_not_holding = 0;  ///< would let the object slip or turn in the jaws (the hold rule)
+  /// Would let the object slip or turn in the jaws (the hold rule); with keep_not_holding they
+  /// go on to the collision test, and those accepted are ranked after every grasp that holds.
+  int num_not_holding = 0;
   /// The hold rule's estimates (0 if off): mass at the assumed density [kg], centre of mass (W).
   double estimated_mass_kg = 0;
   Eigen::Vector3d estimated_com_W = Eigen::Vector3d::Zero();
