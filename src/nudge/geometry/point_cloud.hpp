@@ -100,6 +100,20 @@ struct OrganizedCloud {
   int at(int col, int row) const { return index[static_cast<std::size_t>(row) * width + col]; }
   /// Index at full-resolution pixel (u, v); -1 if outside the image, not on the grid, or invalid.
   int atPixel(int u, int v) const;
+  /// Calls f(j) for the index j of every valid cell of the 8 grid neighbours of cloud point i
+  /// (row by row, top left first): the links of a growth along the surface.
+  template <typename F>
+  void forEachGridNeighbour(int i, F&& f) const {
+    const Eigen::Vector2i& px = cloud.pixels[static_cast<std::size_t>(i)];
+    const int col = px.x() / stride, row = px.y() / stride;
+    for (int dr = -1; dr <= 1; ++dr)
+      for (int dc = -1; dc <= 1; ++dc) {
+        const int c = col + dc, r = row + dr;
+        if ((dr == 0 && dc == 0) || c < 0 || r < 0 || c >= width || r >= height) continue;
+        const int j = at(c, r);
+        if (j >= 0) f(j);
+      }
+  }
   /// Optical centre of the camera in W [m].
   Eigen::Vector3d cameraOrigin_W() const { return X_WC.translation(); }
 };

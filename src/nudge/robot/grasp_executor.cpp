@@ -371,25 +371,17 @@ LiftContact liftContact(const RgbdFrame& after, const RgbdFrame* before,
       ++c.at_support;
       continue;
     }
-    const int col = scene.cloud.pixels[i].x() / scene.stride;
-    const int row = scene.cloud.pixels[i].y() / scene.stride;
-    for (int dr = -1; dr <= 1; ++dr)
-      for (int dc = -1; dc <= 1; ++dc) {
-        const int cc = col + dc, r = row + dr;
-        if ((dr == 0 && dc == 0) || cc < 0 || r < 0 || cc >= scene.width || r >= scene.height)
-          continue;
-        const int j = scene.at(cc, r);
-        if (j < 0) continue;
-        const auto sj = static_cast<std::size_t>(j);
-        const float d2 = (scene.cloud.points_W[sj] - p).squaredNorm();
-        if (d2 > step2) continue;
-        const float d = dist[i] + std::sqrt(d2);
-        if (d > reach_m || !std::isinf(dist[sj])) continue;
-        dist[sj] = d;
-        // A cell the lift did not change that cannot be the object is a neighbour it touches.
-        if (!changedAt(scene.cloud.pixels[sj]) && !onSweptObject(scene.cloud.points_W[sj])) continue;
-        queue.push_back(j);
-      }
+    scene.forEachGridNeighbour(static_cast<int>(i), [&](int j) {
+      const auto sj = static_cast<std::size_t>(j);
+      const float d2 = (scene.cloud.points_W[sj] - p).squaredNorm();
+      if (d2 > step2) return;
+      const float d = dist[i] + std::sqrt(d2);
+      if (d > reach_m || !std::isinf(dist[sj])) return;
+      dist[sj] = d;
+      // A cell the lift did not change that cannot be the object is a neighbour it touches.
+      if (!changedAt(scene.cloud.pixels[sj]) && !onSweptObject(scene.cloud.points_W[sj])) return;
+      queue.push_back(j);
+    });
   }
   if (!queue.empty()) {
     std::vector<float> z;

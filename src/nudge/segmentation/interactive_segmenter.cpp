@@ -101,34 +101,25 @@ std::vector<int> growCandidates(const OrganizedCloud& scene, const std::vector<i
   for (std::size_t head = 0; head < queue.size(); ++head) {
     const int i = queue[head];
     const Eigen::Vector3f& p = scene.cloud.points_W[static_cast<std::size_t>(i)];
-    const int col = scene.cloud.pixels[static_cast<std::size_t>(i)].x() / scene.stride;
-    const int row = scene.cloud.pixels[static_cast<std::size_t>(i)].y() / scene.stride;
-    for (int dr = -1; dr <= 1; ++dr) {
-      for (int dc = -1; dc <= 1; ++dc) {
-        const int c = col + dc, r = row + dr;
-        if ((dr == 0 && dc == 0) || c < 0 || r < 0 || c >= scene.width || r >= scene.height)
-          continue;
-        const int j = scene.at(c, r);
-        if (j < 0) continue;
-        const auto sj = static_cast<std::size_t>(j);
-        const Eigen::Vector3f& q = scene.cloud.points_W[sj];
-        const float d2 = (q - p).squaredNorm();
-        if (d2 > step2) continue;
-        const float d = dist[static_cast<std::size_t>(i)] + std::sqrt(d2);
-        if (d > reach_m || d >= dist[sj]) continue;
-        const bool first_visit = std::isinf(dist[sj]);
-        dist[sj] = d;
-        if (!first_visit) continue;  // already tested (and queued if it passed)
-        const Eigen::Vector2i px = scene.cloud.pixels[sj];
-        if (!changedAt(changed, px.x(), px.y())) continue;
-        const auto uv = camera_old.project(X_C_old_new * q.cast<double>());
-        if (!uv || !changedAt(changed, static_cast<int>(std::lround(uv->x())),
-                              static_cast<int>(std::lround(uv->y()))))
-          continue;
-        queue.push_back(j);
-        if (!taken.count(j)) out.push_back(j);
-      }
-    }
+    scene.forEachGridNeighbour(i, [&](int j) {
+      const auto sj = static_cast<std::size_t>(j);
+      const Eigen::Vector3f& q = scene.cloud.points_W[sj];
+      const float d2 = (q - p).squaredNorm();
+      if (d2 > step2) return;
+      const float d = dist[static_cast<std::size_t>(i)] + std::sqrt(d2);
+      if (d > reach_m || d >= dist[sj]) return;
+      const bool first_visit = std::isinf(dist[sj]);
+      dist[sj] = d;
+      if (!first_visit) return;  // already tested (and queued if it passed)
+      const Eigen::Vector2i px = scene.cloud.pixels[sj];
+      if (!changedAt(changed, px.x(), px.y())) return;
+      const auto uv = camera_old.project(X_C_old_new * q.cast<double>());
+      if (!uv || !changedAt(changed, static_cast<int>(std::lround(uv->x())),
+                            static_cast<int>(std::lround(uv->y()))))
+        return;
+      queue.push_back(j);
+      if (!taken.count(j)) out.push_back(j);
+    });
   }
   std::sort(out.begin(), out.end());
   return out;
