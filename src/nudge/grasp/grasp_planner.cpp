@@ -692,7 +692,7 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
   ColumnGrid slab_grid, object_grid, scene_grid;
   std::vector<int> slab;
   std::vector<Accepted> accepted;
-  int num_antipodal = 0, num_in_aperture = 0, num_reachable = 0, num_holding = 0;
+  int num_antipodal = 0, num_in_aperture = 0, num_reachable = 0;
   int num_collision_tested = 0;  // holding, and with keep_not_holding the others too
   int hit_plane = 0, hit_object = 0, hit_scene = 0;
   double narrowest_antipodal = kInf;
@@ -808,7 +808,6 @@ GraspPlan planGrasps(const GraspInput& input, const GripperModel& gripper,
             holds = false;
           }
         }
-        num_holding += holds ? 1 : 0;
         ++num_collision_tested;
         // 6. Collisions of the swept gripper at the open width.
         const double width =
