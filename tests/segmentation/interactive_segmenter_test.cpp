@@ -535,6 +535,49 @@ TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
   EXPECT_THROW(excluding.setExcluded({}, 0.0, 0.3), Error);
 }
 
+// ---- the support test (SegmenterConfig::support_margin_m) --------------------------------------
+
+// The same push seen by two segmenters. One is told the table is the support: the motion stays
+// out of it and is verified. The other is given a "support" standing across the object's path --
+// a vertical plane halfway between its old and new place, facing back -- which the true motion
+// carries the object's material through: rejected, with the reason.
+TEST(InteractiveSegmenter, AMotionIntoTheSupportIsRejected) {
+  auto world = makeWorld(11);
+  InteractiveSegmenter table(testConfig()), wall(testConfig());
+  RgbdFrame first;
+  for (int i = 0; i < 5; ++i) {
+    RgbdFrame f = world->captureFrame();
+    table.addBackground(f);
+    wall.addBackground(f);
+    if (i == 0) first = std::move(f);
+  }
+  const OrganizedCloud before = makeOrganizedCloud(first, stride2());
+  const cv::Mat inst = world->renderInstances();
+  const int moved = mostVisible(*world, before, inst);
+  const ObjectHypothesis h = hypothesisOf(before.cloud.subset(instancePoints(before, inst, moved)));
+  table.setInitialHypotheses({h});
+  wall.setInitialHypotheses({h});
+  const double table_z = world->environment().table_center_W.z();
+  table.setSupportPlane(Eigen::Vector4d(0.0, 0.0, 1.0, -table_z));
+
+  const double distance = 0.12;
+  const Eigen::Vector3d dir = freeDirection(*world, moved, distance);
+  ASSERT_GT(dir.norm(), 0.5) << "no free direction";
+  const Eigen::Vector3d mid = centroidOf(h.points) + 0.5 * distance * dir;
+  wall.setSupportPlane(Eigen::Vector4d(-dir.x(), -dir.y(), 0.0, dir.dot(mid)));
+  moveObject(*world, moved, dir, distance, 0.0);
+  const RgbdFrame after = world->captureFrame();
+  const PushUpdate u_table = table.update(after, dir);
+  const PushUpdate u_wall = wall.update(after, dir);
+  ASSERT_EQ(u_table.updates.size(), 1u);
+  ASSERT_EQ(u_wall.updates.size(), 1u);
+  EXPECT_EQ(u_table.updates[0].status, HypothesisUpdate::Status::kMoved) << describe(u_table);
+  EXPECT_NE(u_wall.updates[0].status, HypothesisUpdate::Status::kMoved) << describe(u_wall);
+  EXPECT_NE(u_wall.updates[0].reason.find("into the support"), std::string::npos)
+      << describe(u_wall);
+  EXPECT_EQ(wall.selected(), nullptr);
+}
+
 // ---- the object left the view -------------------------------------------------------------------
 
 TEST(InteractiveSegmenter, ObjectThatLeftTheViewIsDroppedWithAReason) {

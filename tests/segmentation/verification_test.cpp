@@ -133,6 +133,37 @@ TEST(Verification, RotationAboutTheCentroidCountsAsMotion) {
   EXPECT_TRUE(r.verified) << r.reason;
 }
 
+TEST(Verification, AMotionIntoTheSupportIsMeasured) {
+  // The grey plane is the support: its normal faces the camera at the origin (height = 0.70 - z),
+  // the box top lies 5 cm above it. Each point's material is taken 1.5 cm behind it along the
+  // ray (almost +z near the image centre, where the patch is).
+  const OrganizedCloud scene = cloudOf(sceneFrame(0));
+  const PointCloud hyp = patchPoints(scene);
+  const Eigen::Vector4d support(0.0, 0.0, -1.0, kPlaneZ);
+  const Eigen::Vector3d camera = Eigen::Vector3d::Zero();
+  const auto down = [](double dz) {
+    Eigen::Isometry3d X = Eigen::Isometry3d::Identity();
+    X.translation().z() = dz;  // +z is away from the camera: down towards the plane
+    return X;
+  };
+  // Slid sideways, or lowered 3 cm (material 0.5 cm above the plane): nothing in the support.
+  EXPECT_EQ(fractionMovedIntoSupport(hyp, shiftOf(kShift, scene.camera.fx), support, camera, 0.015, 0.005), 0.0);
+  EXPECT_EQ(fractionMovedIntoSupport(hyp, down(0.03), support, camera, 0.015, 0.005), 0.0);
+  // The top laid onto the plane: its material 1.5 cm deep in it, every point counted.
+  EXPECT_EQ(fractionMovedIntoSupport(hyp, down(0.05), support, camera, 0.015, 0.005), 1.0);
+  // Stood up on its left edge (turned 90 deg about the y axis through it), the 10 cm wide top
+  // reaches down into the plane: a point dx from the edge lands 5 cm - dx above it, its material
+  // (turned sideways) too, so the points farther than 5.5 cm from the edge count: ~44 %.
+  Eigen::Isometry3d tilt = Eigen::Isometry3d::Identity();
+  const Eigen::Vector3d pivot = hyp.points_W.front().cast<double>();  // top left corner
+  tilt.linear() = Eigen::AngleAxisd(-M_PI / 2, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  tilt.translation() = pivot - tilt.linear() * pivot;
+  const double width = (kU1 - kU0) * kPatchZ / scene.camera.fx;
+  EXPECT_NEAR(fractionMovedIntoSupport(hyp, tilt, support, camera, 0.015, 0.005),
+              (width - 0.055) / width, 0.03);
+  EXPECT_EQ(fractionMovedIntoSupport(PointCloud{}, down(0.05), support, camera, 0.015, 0.005), 0.0);
+}
+
 TEST(Verification, CandidatesRingTheConfirmedPointsInChangedRegions) {
   const OrganizedCloud before = cloudOf(sceneFrame(0)), after = cloudOf(sceneFrame(kShift));
   const Eigen::Isometry3d X = shiftOf(kShift, after.camera.fx);

@@ -150,10 +150,11 @@ class EpisodeAnalysis {
   /// §3.1 on the episode's first frame (taken with the hand out of view).
   void begin(const RgbdFrame& frame) {
     result_.initial_frame = frame;
-    if (config_.min_object_height_m > 0.0) {
+    if (config_.min_object_height_m > 0.0 || config_.segmenter.support_margin_m >= 0.0) {
       const SupportPlaneFit fit = frameSupportPlane(frame, config_.hypotheses.height);
       if (fit.valid) support_W_ = fit.plane_W;
     }
+    segmenter_.setSupportPlane(support_W_);
     result_.initial = generateHypotheses(frame, config_.hypotheses);
     initial_ = result_.initial.hypotheses;
     segmenter_.setInitialHypotheses(initial_);
@@ -217,7 +218,8 @@ class EpisodeAnalysis {
       const std::vector<Eigen::Vector3f>& confirmed = selected->confirmed().points_W;
       std::ostringstream why;
       why.precision(3);
-      const double height = support_W_.isZero() ? std::numeric_limits<double>::quiet_NaN()
+      const double height = support_W_.isZero() || config_.min_object_height_m <= 0.0
+                                ? std::numeric_limits<double>::quiet_NaN()
                                                 : heightQuantile(confirmed, support_W_, 0.9);
       // The width only when the height passed (narrowestHorizontalWidth sorts 36 projections).
       const double width = height < config_.min_object_height_m || config_.max_object_width_m <= 0.0
@@ -278,7 +280,8 @@ class EpisodeAnalysis {
   EpisodeResult result_;  // initial frame and hypotheses, restarts
   std::vector<ObjectHypothesis> initial_;
   bool fresh_ = true;
-  /// The support plane of the first frame (zero if none was found or min_object_height_m = 0).
+  /// The support plane of the first frame (zero if none was found, or neither min_object_height_m
+  /// nor the segmenter's support test needs it).
   Eigen::Vector4d support_W_ = Eigen::Vector4d::Zero();
 };
 

@@ -206,6 +206,12 @@ std::string SegmenterConfig::validate() const {
     e << "max_new_hypotheses = " << max_new_hypotheses << " must be >= 0";
   else if (num_threads < 0)
     e << "num_threads = " << num_threads << " must be >= 0";
+  else if (!(support_inside_depth_m >= 0.0))
+    e << "support_inside_depth_m = " << support_inside_depth_m << " must be >= 0";
+  else if (std::isnan(support_margin_m))
+    e << "support_margin_m must not be NaN (negative disables the support test)";
+  else if (!(max_into_support_fraction >= 0.0 && max_into_support_fraction <= 1.0))
+    e << "max_into_support_fraction = " << max_into_support_fraction << " must be in [0, 1]";
   return e.str();
 }
 
@@ -363,6 +369,46 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
   const ColoredIcpTarget target(scene.cloud, config_.relocalizer.icp);
   const KdTree3f scene_tree(scene.cloud.points_W);
   out.ms.cloud_ms = msSince(t0);
+  // §3.3.4, and the support test (SegmenterConfig::support_margin_m) on a motion that passes it.
+  // Colour ICP can slide a top face along the camera ray onto a table of like colour, where it
+  // looks the same from the camera (YCB heap 16: a wood block's top laid 8 cm down onto the
+  // table, all 341 points "confirmed"). A motion that sinks the hypothesis is first refined as a
+  // verified one is below -- ICP from it on the points it confirmed -- and that result is taken,
+  // X_new_old replaced, when it verifies and stays out of the support; otherwise the motion is
+  // rejected and the next way of placing the hypothesis is tried.
+  const bool test_support = config_.support_margin_m >= 0.0 && !support_W_.isZero();
+  const Eigen::Vector3d camera_W = background_X_WC_.translation();
+  ColoredIcpConfig refine_icp = config_.relocalizer.icp;  // §3.4.1's re-estimation
+  refine_icp.num_threads = config_.num_threads;
+  const auto sinkage = [&](const PointCloud& source, const Eigen::Isometry3d& X_new_old) {
+    return fractionMovedIntoSupport(source, X_new_old, support_W_, camera_W,
+                                    config_.support_inside_depth_m, config_.support_margin_m);
+  };
+  const auto verify = [&](const PointCloud& source, Eigen::Isometry3d& X_new_old,
+                          const VerificationConfig& vcfg) {
+    VerificationResult v = verifyMotion(source, X_new_old, scene, scene_tree, changed, vcfg,
+                                        config_.num_threads);
+    if (!v.verified || !test_support) return v;
+    const double into = sinkage(source, X_new_old);
+    if (into <= config_.max_into_support_fraction) return v;
+    if (static_cast<int>(v.confirmed.size()) >= config_.min_confirmed_points) {
+      const ColoredIcpResult icp = target.align(source.subset(v.confirmed), X_new_old, refine_icp);
+      VerificationResult repaired = verifyMotion(source, icp.X_target_source, scene, scene_tree,
+                                                 changed, vcfg, config_.num_threads);
+      if (repaired.verified &&
+          sinkage(source, icp.X_target_source) <= config_.max_into_support_fraction) {
+        X_new_old = icp.X_target_source;
+        return repaired;
+      }
+    }
+    std::ostringstream why;
+    why.precision(3);
+    why << "moves " << 100.0 * into << " % of it more than " << 100.0 * config_.support_margin_m
+        << " cm into the support (> " << 100.0 * config_.max_into_support_fraction << " %)";
+    v.verified = false;
+    v.reason = why.str();
+    return v;
+  };
 
   // Largest first: big hypotheses are relocalized most reliably and lend their motion to the
   // smaller ones on the same object.
@@ -440,14 +486,11 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     // it exactly, and the re-estimation from the confirmed points below refines it. Only a hint
     // that does not fit as it is gets ICP.
     for (const Eigen::Isometry3d& hint : motions) {
-      VerificationResult vh =
-          verifyMotion(source, hint, scene, scene_tree, changed, vcfg, config_.num_threads);
       Eigen::Isometry3d X_hint = hint;
+      VerificationResult vh = verify(source, X_hint, vcfg);
       if (!vh.verified) {
-        const ColoredIcpResult icp = target.align(source, hint, hint_icp);
-        vh = verifyMotion(source, icp.X_target_source, scene, scene_tree, changed, vcfg,
-                          config_.num_threads);
-        X_hint = icp.X_target_source;
+        X_hint = target.align(source, hint, hint_icp).X_target_source;
+        vh = verify(source, X_hint, vcfg);
       }
       if (vh.verified) {
         X = X_hint;
@@ -482,8 +525,7 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
       old_icp.num_threads = config_.num_threads;
       at_old = target.align(source, Eigen::Isometry3d::Identity(), old_icp);
       if (at_old.converged || t.num_confirmed > 0) {
-        VerificationResult vo = verifyMotion(source, at_old.X_target_source, scene, scene_tree,
-                                             changed, vcfg, config_.num_threads);
+        VerificationResult vo = verify(source, at_old.X_target_source, vcfg);  // may repair it
         if (at_old.converged && vo.verified) {
           X = at_old.X_target_source;
           v = std::move(vo);
@@ -499,7 +541,7 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
                                                 reloc_config, rng, &scene_tree, &at_old);
       if (r.found) {
         X = r.X_new_old;
-        v = verifyMotion(source, X, scene, scene_tree, changed, vcfg, config_.num_threads);
+        v = verify(source, X, vcfg);
       }
       if ((!r.found || !v.verified) && at_old_v && at_old_v->verified) {
         // A confirmed hypothesis the search could not place, where ICP from the old pose
@@ -537,13 +579,11 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     // hypothesis's confirmed points had estimated it, merged more hypotheses into wrong ones and
     // cost 0.05-0.07 F1 after 2-3 pushes on YCB heaps 1-20.)
     if (static_cast<int>(v.confirmed.size()) >= config_.min_confirmed_points) {
-      ColoredIcpConfig refine_icp = config_.relocalizer.icp;
-      refine_icp.num_threads = config_.num_threads;
       const ColoredIcpResult icp = target.align(source.subset(v.confirmed), X, refine_icp);
-      const VerificationResult v2 = verifyMotion(source, icp.X_target_source, scene, scene_tree,
-                                                 changed, vcfg, config_.num_threads);
+      Eigen::Isometry3d X2 = icp.X_target_source;
+      const VerificationResult v2 = verify(source, X2, vcfg);
       if (v2.verified && v2.confirmed.size() >= v.confirmed.size() * 9 / 10) {
-        X = icp.X_target_source;
+        X = X2;
         w.u.X_new_old = X;
         w.u.translation_m = v2.translation_m;
         w.u.rotation_deg = v2.rotation_deg;

@@ -128,6 +128,20 @@ struct SegmenterConfig {
   /// (precision 0.89 instead of 0.94 after 3 pushes on heaps 1-20). Worth it when only one push
   /// can be made.
   int backward_verification_rounds = 0;
+  /// Beyond the thesis, which verifies a motion by the match and the change only (§3.3.4): with a
+  /// support plane set (setSupportPlane()), a motion is rejected when it moves more than
+  /// max_into_support_fraction of the hypothesis's material into the support -- each point taken
+  /// support_inside_depth_m behind the surface along the camera ray, and counted when the motion
+  /// puts it more than support_margin_m below the plane (fractionMovedIntoSupport()). A rigid
+  /// object pushed over a table cannot sink into it, but colour ICP can lay its seen top onto a
+  /// table patch of like colour inside the region it left (YCB heap 9: a lying bleach bottle
+  /// moved 5 cm down onto the table, then abandoned as flat). 1.5 cm as the recognizer's
+  /// inside_depth_m; the 5 mm margin is 2-3 sigma of the depth noise at 0.6-0.8 m plus the
+  /// plane's fit; a correct pose leaves only the points within about 1 cm of the object's bottom
+  /// edge low. A negative margin disables the test.
+  double support_inside_depth_m = 0.015;
+  double support_margin_m = 0.005;
+  double max_into_support_fraction = 0.3;
   /// Two hypotheses overlap when this fraction of the smaller one's points are also points of the
   /// larger one (the same scene points after the snap); the one with fewer confirmed points is
   /// then dropped (§3.4.2).
@@ -249,6 +263,10 @@ class InteractiveSegmenter {
   /// forgotten. Throws nudge::Error with too few background frames or a frame of another size.
   PushUpdate update(const RgbdFrame& after, const Eigen::Vector3d& push_direction_W);
 
+  /// The plane the objects rest on (n_x, n_y, n_z, d; n^T p + d = height above it), for the
+  /// support test of SegmenterConfig::support_margin_m; zero = none (the test is off). Kept
+  /// across setInitialHypotheses().
+  void setSupportPlane(const Eigen::Vector4d& support_W) { support_W_ = support_W; }
   /// Objects not to segment (a pipeline's earlier attempts; empty = none): a tracked hypothesis
   /// whose points, taken back to where it was first seen (X_now_first^-1), have at least `share`
   /// of them within `radius_m` of `points_W` is never selected. Kept across
@@ -282,6 +300,7 @@ class InteractiveSegmenter {
   std::vector<TrackedHypothesis> tracks_;
   int next_id_ = 0;
   int focus_id_ = -1;  ///< the selected hypothesis after the last update, -1 = none yet
+  Eigen::Vector4d support_W_ = Eigen::Vector4d::Zero();  ///< setSupportPlane(); zero = none
   std::vector<Eigen::Vector3f> excluded_points_W_;
   std::shared_ptr<const KdTree3f> excluded_;  ///< over excluded_points_W_; null = none
   double excluded_radius_m_ = 0.0, excluded_share_ = 1.0;

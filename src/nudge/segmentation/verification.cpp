@@ -75,6 +75,25 @@ std::string VerificationConfig::validate() const {
   return e.str();
 }
 
+double fractionMovedIntoSupport(const PointCloud& hypothesis_old, const Eigen::Isometry3d& X_new_old,
+                                const Eigen::Vector4d& support_W, const Eigen::Vector3d& camera_W,
+                                double inside_depth_m, double margin_m) {
+  const Eigen::Vector3d n = support_W.head<3>();
+  int above = 0, sunk = 0;
+  for (const Eigen::Vector3f& pf : hypothesis_old.points_W) {
+    const Eigen::Vector3d p = pf.cast<double>();
+    const Eigen::Vector3d ray = p - camera_W;
+    const double length = ray.norm();
+    const Eigen::Vector3d inside = length > 0.0 ? p + (inside_depth_m / length) * ray : p;
+    // A point of the support itself (a hypothesis may hold some) has its material below the
+    // plane before any motion: it tells nothing about this one.
+    if (n.dot(inside) + support_W.w() < -margin_m) continue;
+    ++above;
+    if (n.dot(X_new_old * inside) + support_W.w() < -margin_m) ++sunk;
+  }
+  return above > 0 ? static_cast<double>(sunk) / static_cast<double>(above) : 0.0;
+}
+
 std::vector<PointMatch> matchToScene(const PointCloud& points_W, const PointCloud& scene,
                                      const KdTree3f& tree, double max_radius_m,
                                      const VerificationConfig& config, int num_threads) {

@@ -121,6 +121,20 @@ std::vector<int> candidatePoints(const PointCloud& confirmed_new_W,
                                  const CameraModel& camera_old, const Eigen::Isometry3d& X_WC_old,
                                  const VerificationConfig& config = {});
 
+/// Beyond the thesis, a physical check of a motion: of `hypothesis_old`'s points (seen from
+/// `camera_W`, the camera centre of the frame they come from) whose material lies above the
+/// support plane `support_W` (n_x, n_y, n_z, d; n^T p + d = height), the fraction that X_new_old
+/// moves more than `margin_m` below it. A point's material is taken `inside_depth_m` behind it
+/// along the camera ray -- the object is behind its visible surface -- so a pose that lays the
+/// seen top of an object onto the table (its colour matching a patch of like colour there, its
+/// new place in the changed region the object left) puts the body into the table, while a
+/// correct pose leaves only the points near the object's bottom edge low. Points whose material
+/// is below the plane already (the support's own surface, which a hypothesis may include) are
+/// not counted. 0 when no point is above it.
+double fractionMovedIntoSupport(const PointCloud& hypothesis_old, const Eigen::Isometry3d& X_new_old,
+                                const Eigen::Vector4d& support_W, const Eigen::Vector3d& camera_W,
+                                double inside_depth_m, double margin_m);
+
 /// Distances of one point to its best match in the scene (see the file comment).
 struct PointMatch {
   double cartesian_m = 0.0;  ///< to the matching scene point [m]; infinity if none within reach
