@@ -272,6 +272,11 @@ void writeReport(const fs::path& out, const eval::SimPipelineRun& run, std::uint
         {"completed (aligned mean error <= 15 mm)", s.completed ? "yes" : "no",
          s.shape ? fmt(s.completion_mm, 1) + " mm" : "-"},
         {"lifted (rose >= 5 cm, held)", s.lifted ? "yes" : "no", fmt(100.0 * s.object_rise_m, 1) + " cm"}};
+    if (!s.others_lifted.empty()) {
+      std::string ids;
+      for (const std::string& id : s.others_lifted) ids += (ids.empty() ? "" : ", ") + id;
+      summary.push_back({"other objects that rose in the grasp", "", ids});
+    }
     if (s.shape)
       summary.push_back({"completion in W, unaligned", "",
                          fmt(s.shape->unaligned.completed_to_model_mm, 1) + " / " +
@@ -439,13 +444,16 @@ Run registerEvalPipeline(CLI::App& eval) {
     const eval::PipelineEvalResult r = [&] {
       const QuietStdout quiet;  // PCL's Poisson prints to stdout
       return eval::evaluatePipeline(config, [](int k, int n, const eval::PipelineSceneResult& s) {
-        char line[700];
+        std::string others;
+        for (const std::string& id : s.others_lifted) others += (others.empty() ? "" : ", ") + id;
+        if (!others.empty()) others = " (" + others + " rose instead)";
+        char line[900];
         std::snprintf(line, sizeof line,
-                      "scene %d of %d (seed %llu, %s): F1 %.2f, completion %.1f mm, %s%s; reached %s; %s",
+                      "scene %d of %d (seed %llu, %s): F1 %.2f, completion %.1f mm, %s%s%s; reached %s; %s",
                       k + 1, n, static_cast<unsigned long long>(s.seed),
                       s.object_id.empty() ? "-" : s.object_id.c_str(), s.f1, s.completion_mm,
                       s.lifted ? "lifted" : "not lifted", s.held && !s.lifted ? " (held, truth disagrees)" : "",
-                      s.reached.c_str(), s.message.c_str());
+                      others.c_str(), s.reached.c_str(), s.message.c_str());
         progress("eval pipeline", line);
       });
     }();

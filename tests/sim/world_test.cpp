@@ -182,6 +182,30 @@ TEST(World, HeapObjectsTouchAndStayOnTheTable) {
   EXPECT_EQ(world->warningCount(), 0);
 }
 
+// GroundTruthObject::lowest_z_W, by which the evaluations measure a lift: an object resting on
+// the table has it at the table top; put elsewhere, it is the lowest vertex of its visual mesh at
+// that pose (the collision pieces approximate the same surface).
+TEST(World, LowestPointIsOnTheTableAndFollowsThePose) {
+  SceneConfig c = ycbScene(3, 3);
+  c.layout = Layout::kSpread;
+  auto world = World::create(c);
+  const double table_z = world->environment().table_center_W.z();
+  for (const GroundTruthObject& o : world->objects()) {
+    ASSERT_TRUE(o.on_table) << o.asset.id;
+    EXPECT_NEAR(o.lowest_z_W, table_z, 0.004) << o.asset.id;
+  }
+  const GroundTruthObject o = world->objects().front();
+  const TriangleMesh visual = readObj(o.asset.visual);
+  Eigen::Isometry3d X = o.X_WO;
+  X.translation().z() += 0.10;
+  X.linear() = Eigen::AngleAxisd(M_PI / 2, Eigen::Vector3d::UnitX()).toRotationMatrix() * X.linear();
+  world->setObjectPose(o.instance, X);
+  double lowest = 1e9;
+  for (const Eigen::Vector3d& v : visual.vertices) lowest = std::min(lowest, (X * v).z());
+  EXPECT_NEAR(world->objects().front().lowest_z_W, lowest, 0.003) << o.asset.id;
+  EXPECT_EQ(world->warningCount(), 0);
+}
+
 TEST(World, BelievedAndTrueHandPoseDifferByTheConfiguredError) {
   SceneConfig c = ycbScene(4, 1);
   c.calibration_error_m = 0.012;

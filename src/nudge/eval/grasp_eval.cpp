@@ -182,7 +182,7 @@ GraspAttempt runAttempt(const GraspEvalConfig& config, const sim::SceneConfig& s
     a.collision_records.push_back(rec);
   }
   const sim::GroundTruthObject* after = findInstance(world->objects(), object.instance);
-  a.object_rise_m = after ? after->X_WO.translation().z() - object.X_WO.translation().z() : 0.0;
+  a.object_rise_m = after ? after->lowest_z_W - object.lowest_z_W : 0.0;
   a.object_left_table = after == nullptr || !after->on_table;
   a.lifted = r.held() && a.object_rise_m >= 0.5 * ec.lift_m;
   a.message = r.message;

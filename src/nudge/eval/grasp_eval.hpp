@@ -96,8 +96,8 @@ struct GraspAttempt {
   std::vector<GraspCollisionRecord> collision_records;
   int ignored_far = 0;  ///< visual collisions ignored before contact was possible
   int unconfirmed = 0;  ///< visual detections not confirmed by the next frame(s)
-  bool lifted = false;  ///< truth: rose by >= lift/2 and held
-  double object_rise_m = 0;
+  bool lifted = false;  ///< truth: its lowest point rose by >= lift/2, and held
+  double object_rise_m = 0;  ///< truth: how far its lowest point (GroundTruthObject::lowest_z_W) rose
   bool object_left_table = false;
   double seconds = 0;
   std::string message;

@@ -86,10 +86,16 @@ PipelineSceneResult scoreAttempt(const robot::ObjectAttempt& r, const SimPipelin
   score.collisions = static_cast<int>(r.grasp.collisions.size());
   if (before != nullptr && r.stage(robot::PipelineStage::kGrasp) != nullptr) {
     const sim::GroundTruthObject* after = findInstance(truth.objects_final, instance);
-    score.object_rise_m =
-        after != nullptr ? after->X_WO.translation().z() - before->X_WO.translation().z() : 0.0;
+    score.object_rise_m = after != nullptr ? after->lowest_z_W - before->lowest_z_W : 0.0;
     score.lifted =
         score.held && score.object_rise_m >= criteria.min_rise_fraction * config.executor.lift_m;
+    for (const sim::GroundTruthObject& o : truth.objects_final) {
+      const sim::GroundTruthObject* was = findInstance(truth.objects_segmented, o.instance);
+      if (o.instance != instance && was != nullptr &&
+          o.lowest_z_W - was->lowest_z_W >=
+              criteria.min_rise_fraction * config.executor.lift_m)
+        score.others_lifted.push_back(o.asset.id);
+    }
   }
   return score;
 }
@@ -217,6 +223,7 @@ nlohmann::json pipelineSceneJson(const PipelineSceneResult& s) {
             {"completion_mm", s.completion_mm},
             {"completed", s.completed},
             {"object_rise_m", s.object_rise_m},
+            {"others_lifted", s.others_lifted},
             {"held", s.held},
             {"lifted", s.lifted},
             {"corrections", s.corrections},

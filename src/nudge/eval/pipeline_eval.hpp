@@ -56,7 +56,11 @@ struct PipelineSceneResult {
   std::optional<ShapeMetricsResult> shape;  ///< completion vs the true mesh, if completed
   double completion_mm = 0;  ///< the larger aligned mean distance
   bool completed = false;
-  double object_rise_m = 0;  ///< truth: the segmented object's rise during the grasp stage
+  /// Truth: how far the segmented object's lowest point rose during the grasp stage.
+  double object_rise_m = 0;
+  /// Truth: the other objects that rose as a lift would (min_rise_fraction of the lift) during
+  /// the grasp stage -- a neighbour the jaws closed on instead, or one carried along.
+  std::vector<std::string> others_lifted;
   bool held = false;         ///< the robot's own test
   bool lifted = false;
   int corrections = 0, collisions = 0;

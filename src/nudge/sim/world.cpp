@@ -248,6 +248,25 @@ struct World::Impl {
     for (int i = 0; i < 6; ++i) d->qvel[object_dof[k] + i] = 0;
   }
 
+  // Lowest z in the world of the vertices of an object's mesh geoms (its collision pieces and
+  // visual mesh), as simulated now.
+  double objectLowestZ(int k) const {
+    const int body = object_body[k];
+    double lowest = std::numeric_limits<double>::infinity();
+    for (int g = m->body_geomadr[body]; g < m->body_geomadr[body] + m->body_geomnum[body]; ++g) {
+      if (m->geom_type[g] != mjGEOM_MESH || m->geom_dataid[g] < 0) continue;
+      const int mesh = m->geom_dataid[g];
+      const Eigen::Map<const Eigen::Matrix<mjtNum, 3, 3, Eigen::RowMajor>> R(d->geom_xmat + 9 * g);
+      const Eigen::Map<const Eigen::Matrix<mjtNum, 3, 1>> t(d->geom_xpos + 3 * g);
+      const float* v = m->mesh_vert + 3 * m->mesh_vertadr[mesh];
+      for (int i = 0; i < m->mesh_vertnum[mesh]; ++i) {
+        const Eigen::Vector3d p(v[3 * i], v[3 * i + 1], v[3 * i + 2]);
+        lowest = std::min(lowest, (R * p + t).z());
+      }
+    }
+    return std::isfinite(lowest) ? lowest : objectPose(k).translation().z();
+  }
+
   // Lowest/highest z of an object's bbox corners in the world.
   void objectZRange(int k, double* zmin, double* zmax) const {
     const Eigen::Isometry3d X = objectPose(k);
@@ -705,6 +724,7 @@ std::vector<GroundTruthObject> World::objects() const {
     o.instance = static_cast<int>(k) + 1;
     o.asset = w.assets[k];
     o.X_WO = w.objectPose(static_cast<int>(k));
+    o.lowest_z_W = w.objectLowestZ(static_cast<int>(k));
     o.on_table = w.on_table[k] && w.onTable(static_cast<int>(k));
     out.push_back(o);
   }

@@ -25,6 +25,10 @@ struct GroundTruthObject {
   int instance = 0;               ///< value in the instance image (1..K)
   ObjectAsset asset;              ///< id, name, files
   Eigen::Isometry3d X_WO;         ///< true pose of the object frame (body pose)
+  /// The lowest point of its simulated mesh in W [m]. How far an object rose in a grasp is
+  /// measured by it: the frame's origin is wherever the scan put it (YCB's pitcher hangs from its
+  /// rim turned 90 deg, its origin lower than before while the whole jug is in the air).
+  double lowest_z_W = 0.0;
   bool on_table = true;           ///< false if it left the table
 };
 
