@@ -12,6 +12,7 @@
 #include <Eigen/Eigenvalues>
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <memory>
 #include <string>
 
@@ -50,15 +51,20 @@ std::unique_ptr<sim::World> makeWorld(std::uint64_t seed) {
   return sim::World::create(cfg);
 }
 
-/// Records the n = 5 frames before a push (§3.3.1) into `segmenter`; returns the first.
-RgbdFrame recordBackground(sim::World& world, InteractiveSegmenter& segmenter) {
+/// Records the n = 5 frames before a push (§3.3.1) into each of `segmenters` (the same frames);
+/// returns the first.
+RgbdFrame recordBackground(sim::World& world,
+                           std::initializer_list<InteractiveSegmenter*> segmenters) {
   RgbdFrame first;
   for (int i = 0; i < 5; ++i) {
     RgbdFrame f = world.captureFrame();
-    segmenter.addBackground(f);
+    for (InteractiveSegmenter* s : segmenters) s->addBackground(f);
     if (i == 0) first = std::move(f);
   }
   return first;
+}
+RgbdFrame recordBackground(sim::World& world, InteractiveSegmenter& segmenter) {
+  return recordBackground(world, {&segmenter});
 }
 
 /// Points of `instance` in `oc` according to the instance image.
@@ -490,13 +496,7 @@ TEST(InteractiveSegmenter, NothingMovedLeavesTheHypothesesAsTheyWere) {
 TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
   auto world = makeWorld(12);
   InteractiveSegmenter plain(testConfig()), excluding(testConfig());
-  RgbdFrame first;
-  for (int i = 0; i < 5; ++i) {
-    RgbdFrame f = world->captureFrame();
-    plain.addBackground(f);
-    excluding.addBackground(f);
-    if (i == 0) first = std::move(f);
-  }
+  const RgbdFrame first = recordBackground(*world, {&plain, &excluding});
   const OrganizedCloud before = makeOrganizedCloud(first, stride2());
   const cv::Mat inst = world->renderInstances();
   const std::vector<ObjectHypothesis> initial = perObjectHypotheses(*world, before, inst);
@@ -544,13 +544,7 @@ TEST(InteractiveSegmenter, ExcludedObjectIsTrackedButNeverSelected) {
 TEST(InteractiveSegmenter, AMotionIntoTheSupportIsRejected) {
   auto world = makeWorld(11);
   InteractiveSegmenter table(testConfig()), wall(testConfig());
-  RgbdFrame first;
-  for (int i = 0; i < 5; ++i) {
-    RgbdFrame f = world->captureFrame();
-    table.addBackground(f);
-    wall.addBackground(f);
-    if (i == 0) first = std::move(f);
-  }
+  const RgbdFrame first = recordBackground(*world, {&table, &wall});
   const OrganizedCloud before = makeOrganizedCloud(first, stride2());
   const cv::Mat inst = world->renderInstances();
   const int moved = mostVisible(*world, before, inst);

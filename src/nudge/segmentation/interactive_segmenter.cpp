@@ -380,6 +380,11 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
   const Eigen::Vector3d camera_W = background_X_WC_.translation();
   ColoredIcpConfig refine_icp = config_.relocalizer.icp;  // §3.4.1's re-estimation
   refine_icp.num_threads = config_.num_threads;
+  // §3.4.1's re-estimation: ICP from X_new_old on the `confirmed` points of `source` alone.
+  const auto refineOn = [&](const PointCloud& source, const std::vector<int>& confirmed,
+                            const Eigen::Isometry3d& X_new_old) {
+    return target.align(source.subset(confirmed), X_new_old, refine_icp).X_target_source;
+  };
   const auto sinkage = [&](const PointCloud& source, const Eigen::Isometry3d& X_new_old) {
     return fractionMovedIntoSupport(source, X_new_old, support_W_, camera_W,
                                     config_.support_inside_depth_m, config_.support_margin_m);
@@ -392,12 +397,11 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     const double into = sinkage(source, X_new_old);
     if (into <= config_.max_into_support_fraction) return v;
     if (static_cast<int>(v.confirmed.size()) >= config_.min_confirmed_points) {
-      const ColoredIcpResult icp = target.align(source.subset(v.confirmed), X_new_old, refine_icp);
-      VerificationResult repaired = verifyMotion(source, icp.X_target_source, scene, scene_tree,
-                                                 changed, vcfg, config_.num_threads);
-      if (repaired.verified &&
-          sinkage(source, icp.X_target_source) <= config_.max_into_support_fraction) {
-        X_new_old = icp.X_target_source;
+      const Eigen::Isometry3d X_refined = refineOn(source, v.confirmed, X_new_old);
+      VerificationResult repaired = verifyMotion(source, X_refined, scene, scene_tree, changed,
+                                                 vcfg, config_.num_threads);
+      if (repaired.verified && sinkage(source, X_refined) <= config_.max_into_support_fraction) {
+        X_new_old = X_refined;
         return repaired;
       }
     }
@@ -579,8 +583,7 @@ PushUpdate InteractiveSegmenter::update(const RgbdFrame& after,
     // hypothesis's confirmed points had estimated it, merged more hypotheses into wrong ones and
     // cost 0.05-0.07 F1 after 2-3 pushes on YCB heaps 1-20.)
     if (static_cast<int>(v.confirmed.size()) >= config_.min_confirmed_points) {
-      const ColoredIcpResult icp = target.align(source.subset(v.confirmed), X, refine_icp);
-      Eigen::Isometry3d X2 = icp.X_target_source;
+      Eigen::Isometry3d X2 = refineOn(source, v.confirmed, X);
       const VerificationResult v2 = verify(source, X2, vcfg);
       if (v2.verified && v2.confirmed.size() >= v.confirmed.size() * 9 / 10) {
         X = X2;
